@@ -1,0 +1,175 @@
+"""Species: the body a fish is built from, as a validated config.
+
+Every length is given as a fraction of the body length L unless its name
+says otherwise, so one species block serves any size of fish. Defaults
+describe a generic mackerel-like carangiform fish of 0.3 m
+(biology.md: Bainbridge 1958, Jayne & Lauder 1995, Webb 1971).
+"""
+
+from __future__ import annotations
+
+from typing import Literal, Optional
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+Propulsion = Literal["anguilliform", "subcarangiform", "carangiform", "thunniform"]
+PROPULSION_MODES = ("anguilliform", "subcarangiform", "carangiform", "thunniform")
+
+
+class Strict(BaseModel):
+    """Base for every config table: unknown keys are errors."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+# Mackerel-like outline, s = u/L from the snout; depth is the full
+# dorsoventral span, half_width the lateral half-span (fractions of L).
+MACKEREL_S = [0.0, 0.03, 0.08, 0.15, 0.25, 0.35, 0.45, 0.55, 0.65, 0.75, 0.85, 0.92, 1.0]
+MACKEREL_DEPTH = [0.0, 0.085, 0.135, 0.175, 0.2, 0.2, 0.185, 0.16, 0.125, 0.085, 0.05, 0.035, 0.03]
+MACKEREL_HALF_WIDTH = [0.0, 0.04, 0.06, 0.07, 0.075, 0.072, 0.064, 0.053, 0.04, 0.027, 0.016, 0.012, 0.01]
+
+
+class Profile(Strict):
+    """Cross-section table: elliptic sections of half_width × depth/2 at s."""
+
+    s: list[float] = Field(default_factory=lambda: list(MACKEREL_S))
+    half_width: list[float] = Field(default_factory=lambda: list(MACKEREL_HALF_WIDTH))
+    depth: list[float] = Field(default_factory=lambda: list(MACKEREL_DEPTH))
+    width_scale: float = Field(1.0, gt=0.0, le=5.0)
+    depth_scale: float = Field(1.0, gt=0.0, le=5.0)
+
+    @model_validator(mode="after")
+    def _table(self) -> "Profile":
+        n = len(self.s)
+        if n < 2 or len(self.half_width) != n or len(self.depth) != n:
+            raise ValueError("profile: s, half_width and depth must be lists of one length >= 2")
+        s = np.asarray(self.s)
+        if s[0] != 0.0 or s[-1] != 1.0 or np.any(np.diff(s) <= 0):
+            raise ValueError("profile.s must rise strictly from 0 to 1")
+        if min(self.half_width) < 0 or min(self.depth) < 0 or max(self.half_width) > 0.5 or max(self.depth) > 1.0:
+            raise ValueError("profile: half_width must lie in [0, 0.5] and depth in [0, 1] (fractions of L)")
+        return self
+
+
+class Fin(Strict):
+    """A sharp-edged fin: root centre at s, area in L², span in L."""
+
+    position: float = Field(ge=0.0, le=1.0)
+    area: float = Field(gt=0.0, le=0.5)
+    span: float = Field(gt=0.0, le=1.0)
+
+
+class Fins(Strict):
+    caudal: Fin = Fin(position=1.0, area=0.03, span=0.26)
+    dorsal: Optional[Fin] = Fin(position=0.45, area=0.006, span=0.06)
+    anal: Optional[Fin] = Fin(position=0.62, area=0.004, span=0.045)
+    pectoral: Optional[Fin] = Fin(position=0.25, area=0.004, span=0.07)
+
+
+# Per propulsion mode: tail half-amplitude (L) and body wavelength (L), from
+# biology.md (Jayne & Lauder 1995; Webb 1971; Gillis 1998; Gupta et al. 2022).
+GAIT_DEFAULTS = {
+    "anguilliform": (0.08, 0.65),
+    "subcarangiform": (0.08, 0.8),
+    "carangiform": (0.08, 1.0),
+    "thunniform": (0.07, 1.2),
+}
+
+
+class Gait(Strict):
+    """Steady swimming: F(x,t) = A(x)·sin(2π/λ·(x − V·t)), V = λ·f."""
+
+    amplitude: Optional[float] = Field(None, gt=0.0, le=0.3, description="tail half-amplitude, L")
+    wavelength: Optional[float] = Field(None, gt=0.2, le=3.0, description="body wavelength, L")
+    frequency: float = Field(3.0, ge=0.0, le=30.0, description="default tail-beat frequency, Hz")
+    max_frequency: float = Field(14.0, gt=0.0, le=40.0, description="Hz, cap of the speed controller")
+    frequency_rate: float = Field(20.0, gt=0.0, le=1000.0, description="Hz/s, slew limit of the frequency")
+    amplitude_time: float = Field(0.15, gt=0.0, le=10.0, description="s, time constant of amplitude changes")
+    slip: float = Field(0.6, gt=0.05, le=1.0, description="expected U/V, feed-forward of the speed controller")
+    speed_gain: float = Field(2.0, ge=0.0, le=100.0, description="1/s, integral gain of the speed controller (per BL)")
+    max_bias: float = Field(1.5, ge=0.0, le=10.0, description="largest curvature bias, 1/L")
+
+
+class TurnShape(Strict):
+    """Largest turn bend: head-to-tail bend angle and how it spreads along the body."""
+
+    bend: float = Field(120.0, gt=0.0, le=720.0, description="deg, head-to-tail bend of a full-strength turn")
+    weights: Optional[list[float]] = Field(None, description="per-joint share of the bend, head first; default a C")
+    bend_time: float = Field(0.35, gt=0.0, le=10.0, description="s per m of body length to bend")
+    straighten_time: float = Field(0.7, gt=0.0, le=10.0, description="s per m of body length to straighten")
+    tolerance: float = Field(5.0, gt=0.0, le=90.0, description="deg, heading error at which a turn ends")
+    wave: float = Field(0.5, ge=0.0, le=1.0, description="share of the travelling wave kept during a turn")
+
+
+class RapidStartShape(Strict):
+    """The 'C' (or 'L') shape of stage 1 and the return stroke of stage 2."""
+
+    shape: Literal["C", "L"] = "C"
+    bend: float = Field(220.0, gt=0.0, le=720.0, description="deg, head-to-tail bend of stage 1")
+    weights: Optional[list[float]] = Field(None, description="per-joint share of the bend, head first")
+    stage1_time: float = Field(0.1, gt=0.0, le=5.0, description="s per m of body length")
+    stage2_time: float = Field(0.133, gt=0.0, le=5.0, description="s per m of body length")
+    return_stroke: float = Field(0.45, ge=0.0, le=1.0, description="stage-2 overshoot to the other side, share of bend")
+    burst_frequency: float = Field(12.0, gt=0.0, le=40.0, description="Hz, tail beat right after the start")
+    burst_time: float = Field(0.5, ge=0.0, le=10.0, description="s, decay of the burst toward the cruise command")
+
+
+class Hydro(Strict):
+    """Fluid coefficients. Every fluid force is proportional to water density.
+
+    fin: c/ρ_water of the fin term L_i = c·v_i²·A_i (dimensionless).
+    skin_friction: C_f of the tangential drag ½ρC_f·S·|v_t|v_t.
+    cross_flow: C_d of the normal drag ½ρC_d·depth·ds·|v_n|v_n.
+    added_mass: β of m(u) = ¼πρ·depth(u)²·β.
+    """
+
+    fin: float = Field(1.0, ge=0.0, le=20.0)
+    skin_friction: float = Field(0.01, ge=0.0, le=1.0)
+    cross_flow: float = Field(1.0, ge=0.0, le=10.0)
+    added_mass: float = Field(1.0, ge=0.0, le=5.0)
+
+
+class Climb(Strict):
+    max_pitch: float = Field(40.0, ge=0.0, le=89.0, description="deg")
+    pitch_rate: float = Field(60.0, gt=0.0, le=3600.0, description="deg/s")
+
+
+class Body(Strict):
+    """The body of one species (Gates 2001 §3–§4)."""
+
+    length: float = Field(0.3, gt=0.0, le=50.0, description="m")
+    segments: int = Field(20, ge=4, le=200)
+    propulsion: Propulsion = "carangiform"
+    flexibility: float = Field(30.0, gt=0.0, le=90.0, description="deg between adjacent segments")
+    density: float = Field(1050.0, gt=0.0, le=5000.0, description="kg/m³")
+    profile: Profile = Field(default_factory=Profile)
+    fins: Fins = Field(default_factory=Fins)
+    gait: Gait = Field(default_factory=Gait)
+    turn: TurnShape = Field(default_factory=TurnShape)
+    rapid_start: RapidStartShape = Field(default_factory=RapidStartShape)
+    hydro: Hydro = Field(default_factory=Hydro)
+    climb: Climb = Field(default_factory=Climb)
+
+    @field_validator("propulsion", mode="before")
+    @classmethod
+    def _lower(cls, v):
+        return v.lower() if isinstance(v, str) else v
+
+    @model_validator(mode="after")
+    def _weights(self) -> "Body":
+        for name, table in (("turn", self.turn), ("rapid_start", self.rapid_start)):
+            w = table.weights
+            if w is not None and (len(w) != self.segments - 1 or min(w) < 0 or sum(w) <= 0):
+                raise ValueError(
+                    f"{name}.weights must list segments-1 = {self.segments - 1} non-negative joint shares"
+                )
+        return self
+
+    @property
+    def amplitude(self) -> float:
+        return self.gait.amplitude if self.gait.amplitude is not None else GAIT_DEFAULTS[self.propulsion][0]
+
+    @property
+    def wavelength(self) -> float:
+        return self.gait.wavelength if self.gait.wavelength is not None else GAIT_DEFAULTS[self.propulsion][1]

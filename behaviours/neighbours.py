@@ -1,0 +1,268 @@
+"""Fixed-radius neighbour search in 3-D with a cell list, O(N) per call.
+
+Each query point gets the list of source points inside ``radius`` that it can
+see: a fish with heading ``h`` and field of view ``fov`` (degrees) sees a
+point at offset ``d`` when the angle between ``h`` and ``d`` is at most
+``fov/2``, i.e. there is a blind sector of ``360° − fov`` behind it
+(biology.md, Couzin et al. 2002). ``fov = 360`` means no blind sector.
+
+Rows are sorted by squared distance (ties by index), so the first ``k``
+entries are the ``k`` nearest visible neighbours. In fixed-radius mode the
+preallocated ``(N, k_max)`` buffer grows and the search reruns whenever a
+fish has more neighbours than fit (JAX-MD's overflow flag): no neighbour is
+ever dropped silently. In k-nearest mode the row keeps the ``k`` nearest.
+
+The cell size is at least ``radius``, so the 27 cells around a query cover
+its whole ball; it is raised when the bounding box would need more cells
+than ``4·N + 64``, which keeps memory O(N) for sparse or elongated clouds.
+
+:func:`brute_force` is the plain numpy oracle the tests compare against.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["NeighbourList", "neighbours", "brute_force"]
+
+
+@dataclass
+class NeighbourList:
+    """Neighbour lists of ``N`` query points.
+
+    Attributes
+    ----------
+    index : (N, k_max) int64
+        Source indices, nearest first; ``-1`` pads unused slots.
+    count : (N,) int64
+        Number of valid entries in each row.
+    dist2 : (N, k_max) float64
+        Squared distances, m², matching ``index`` (``inf`` in padding).
+    k_max : int
+        Row capacity actually used (after any growth).
+    """
+
+    index: np.ndarray
+    count: np.ndarray
+    dist2: np.ndarray
+    k_max: int
+
+
+@njit(cache=True)
+def _build_cells(src, lo, cell, dims):
+    """Counting sort of source points into cells.
+
+    Returns ``start`` ((ncell+1,) int64, CSR offsets) and ``order`` ((M,)
+    int64, source indices grouped by cell).
+    """
+    m = src.shape[0]
+    ncell = dims[0] * dims[1] * dims[2]
+    cid = np.empty(m, np.int64)
+    start = np.zeros(ncell + 1, np.int64)
+    for j in range(m):
+        cx = min(max(int((src[j, 0] - lo[0]) / cell), 0), dims[0] - 1)
+        cy = min(max(int((src[j, 1] - lo[1]) / cell), 0), dims[1] - 1)
+        cz = min(max(int((src[j, 2] - lo[2]) / cell), 0), dims[2] - 1)
+        c = (cx * dims[1] + cy) * dims[2] + cz
+        cid[j] = c
+        start[c + 1] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(m, np.int64)
+    for j in range(m):
+        c = cid[j]
+        order[fill[c]] = j
+        fill[c] += 1
+    return start, order
+
+
+@njit(cache=True, parallel=True)
+def _query(qry, srt, heading, r2, cos_half, use_fov, exclude_self, lo, cell, dims, start, order, k_cap, index, dist2, total):
+    """Fill rows of ``index``/``dist2`` (sorted, capacity ``k_cap``) and ``total``.
+
+    ``srt`` holds the sources in cell order (``srt[p] = src[order[p]]``) so
+    the inner loop reads memory in sequence. ``total[i]`` counts every visible source within the radius, also those
+    that did not fit, so the caller can detect overflow.
+    """
+    n = qry.shape[0]
+    for i in prange(n):
+        qx = qry[i, 0]
+        qy = qry[i, 1]
+        qz = qry[i, 2]
+        hx = heading[i, 0]
+        hy = heading[i, 1]
+        hz = heading[i, 2]
+        # unclamped cell of the query: a query far outside the grid sees no cell
+        fx = np.floor((qx - lo[0]) / cell)
+        fy = np.floor((qy - lo[1]) / cell)
+        fz = np.floor((qz - lo[2]) / cell)
+        kept = 0
+        tot = 0
+        if (fx >= -1.0 and fx <= dims[0] and fy >= -1.0 and fy <= dims[1]
+                and fz >= -1.0 and fz <= dims[2]):
+            cx = int(fx)
+            cy = int(fy)
+            cz = int(fz)
+            for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+                for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                    for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                        c = (ax * dims[1] + ay) * dims[2] + az
+                        for p in range(start[c], start[c + 1]):
+                            j = order[p]
+                            if exclude_self and j == i:
+                                continue
+                            dx = srt[p, 0] - qx
+                            dy = srt[p, 1] - qy
+                            dz = srt[p, 2] - qz
+                            d2 = dx * dx + dy * dy + dz * dz
+                            if d2 > r2:
+                                continue
+                            if use_fov:
+                                if hx * dx + hy * dy + hz * dz < cos_half * np.sqrt(d2):
+                                    continue
+                            tot += 1
+                            # insertion into the sorted row, key (d2, j)
+                            if kept < k_cap:
+                                pos = kept
+                                kept += 1
+                            elif d2 < dist2[i, k_cap - 1] or (d2 == dist2[i, k_cap - 1] and j < index[i, k_cap - 1]):
+                                pos = k_cap - 1
+                            else:
+                                continue
+                            while pos > 0 and (dist2[i, pos - 1] > d2 or (dist2[i, pos - 1] == d2 and index[i, pos - 1] > j)):
+                                dist2[i, pos] = dist2[i, pos - 1]
+                                index[i, pos] = index[i, pos - 1]
+                                pos -= 1
+                            dist2[i, pos] = d2
+                            index[i, pos] = j
+        total[i] = tot
+        for s in range(kept, k_cap):
+            index[i, s] = -1
+            dist2[i, s] = np.inf
+
+
+def _grid(src: np.ndarray, radius: float):
+    """Origin (3,), cell size and cell counts (3,) int64 covering ``src``."""
+    lo = src.min(axis=0)
+    ext = src.max(axis=0) - lo
+    # a hair above the radius so rounding never puts a neighbour two cells away
+    cell = float(radius) * (1.0 + 1e-9)
+    max_cells = 4 * src.shape[0] + 64
+    while np.prod(np.floor(ext / cell) + 1.0) > max_cells:  # sparse or elongated cloud
+        cell *= 2.0
+    dims = (np.floor(ext / cell) + 1.0).astype(np.int64)
+    return lo.astype(np.float64), cell, dims
+
+
+def neighbours(
+    position: np.ndarray,
+    radius: float,
+    heading: Optional[np.ndarray] = None,
+    fov: float = 360.0,
+    k_max: int = 16,
+    k_nearest: Optional[int] = None,
+    sources: Optional[np.ndarray] = None,
+) -> NeighbourList:
+    """Visible neighbours within ``radius`` of every query point.
+
+    Parameters
+    ----------
+    position : (N, 3) float
+        Query points, m. They are also the sources unless ``sources`` is given,
+        in which case a point is never its own neighbour.
+    radius : float
+        Search radius, m (inclusive: ``d ≤ radius``).
+    heading : (N, 3) float, optional
+        Unit heading of each query; needed when ``fov < 360``.
+    fov : float
+        Field of view, degrees; the blind sector behind is ``360 − fov``.
+    k_max : int
+        Initial row capacity (fixed-radius mode); grows on overflow.
+    k_nearest : int, optional
+        Keep only the ``k_nearest`` nearest visible neighbours in the radius.
+    sources : (M, 3) float, optional
+        Source points, m, when they differ from the queries.
+
+    Returns
+    -------
+    NeighbourList
+        Rows sorted by distance, then index.
+
+    Examples
+    --------
+    >>> p = np.array([[0.0, 0, 0], [0.5, 0, 0], [3.0, 0, 0]])
+    >>> nl = neighbours(p, 1.0)
+    >>> nl.count.tolist(), nl.index[0, 0]
+    ([1, 1, 0], 1)
+    """
+    qry = np.ascontiguousarray(position, dtype=np.float64).reshape(-1, 3)
+    same = sources is None
+    src = qry if same else np.ascontiguousarray(sources, dtype=np.float64).reshape(-1, 3)
+    n = qry.shape[0]
+    use_fov = fov < 360.0
+    if use_fov:
+        if heading is None:
+            raise ValueError("neighbours: a field of view below 360° needs headings")
+        hd = np.ascontiguousarray(heading, dtype=np.float64).reshape(n, 3)
+    else:
+        hd = np.zeros((n, 3))
+    cos_half = float(np.cos(np.radians(0.5 * fov)))
+    r2 = float(radius) ** 2
+    k_cap = int(k_nearest) if k_nearest is not None else max(int(k_max), 1)
+    if k_cap < 1:
+        raise ValueError("neighbours: k_nearest must be >= 1")
+    total = np.zeros(n, np.int64)
+    if src.shape[0] == 0 or n == 0 or not radius > 0:
+        return NeighbourList(np.full((n, k_cap), -1, np.int64), total, np.full((n, k_cap), np.inf), k_cap)
+    lo, cell, dims = _grid(src, radius)
+    start, order = _build_cells(src, lo, cell, dims)
+    srt = src[order]
+    while True:
+        index = np.empty((n, k_cap), np.int64)
+        dist2 = np.empty((n, k_cap), np.float64)
+        _query(qry, srt, hd, r2, cos_half, use_fov, same, lo, cell, dims, start, order, k_cap, index, dist2, total)
+        worst = int(total.max())
+        if k_nearest is not None or worst <= k_cap:
+            break
+        k_cap = max(worst, int(1.5 * k_cap) + 1)  # overflow: grow with headroom, rerun
+    return NeighbourList(index, np.minimum(total, k_cap), dist2, k_cap)
+
+
+def brute_force(
+    position: np.ndarray,
+    radius: float,
+    heading: Optional[np.ndarray] = None,
+    fov: float = 360.0,
+    k_nearest: Optional[int] = None,
+    sources: Optional[np.ndarray] = None,
+) -> list[list[int]]:
+    """Numpy oracle: per query, the visible source indices, nearest first.
+
+    Same arguments and the same floating-point expressions as
+    :func:`neighbours`; O(N·M) memory, for tests only.
+    """
+    qry = np.asarray(position, dtype=np.float64).reshape(-1, 3)
+    same = sources is None
+    src = qry if same else np.asarray(sources, dtype=np.float64).reshape(-1, 3)
+    dx = src[None, :, 0] - qry[:, None, 0]
+    dy = src[None, :, 1] - qry[:, None, 1]
+    dz = src[None, :, 2] - qry[:, None, 2]
+    d2 = dx * dx + dy * dy + dz * dz
+    ok = d2 <= float(radius) ** 2
+    if fov < 360.0:
+        h = np.asarray(heading, dtype=np.float64).reshape(-1, 3)
+        dot = h[:, None, 0] * dx + h[:, None, 1] * dy + h[:, None, 2] * dz
+        ok &= ~(dot < float(np.cos(np.radians(0.5 * fov))) * np.sqrt(d2))
+    if same:
+        np.fill_diagonal(ok, False)
+    out = []
+    for i in range(qry.shape[0]):
+        j = np.flatnonzero(ok[i])
+        j = j[np.lexsort((j, d2[i, j]))]
+        out.append(j[:k_nearest].tolist() if k_nearest is not None else j.tolist())
+    return out

@@ -1,0 +1,43 @@
+"""`school info`: what a run file holds and whether it was closed cleanly."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def add_parser(sub):
+    p = sub.add_parser("info", help="show species, frames, events and status of a run file")
+    p.add_argument("run", metavar="RUN.h5", help="run file")
+    return p
+
+
+def run(args) -> int:
+    from ..io import open_run
+
+    with open_run(args.run) as r:
+        st = r.status
+        print(f"{r.path}")
+        print(f"  written by school {r.software_version}, seed {r.seed}, dt {r.dt:g} s")
+        t = r.times
+        fr = f"{(r.n_frames - 1) / r.duration:.4g} frames/s" if r.n_frames > 1 and r.duration > 0 else ""
+        print(f"  frames {r.n_frames}, duration {r.duration:.6g} s {fr}".rstrip())
+        if t.size:
+            print(f"  first frame t = {t[0]:g} s, last frame t = {t[-1]:g} s")
+        clean = "yes" if st["closed_cleanly"] else "no (the writer was killed or crashed; every flushed frame is kept)"
+        print(f"  closed cleanly: {clean}")
+        print(f"  stop reason: {st['stop_reason'] if st['closed_cleanly'] else 'unknown'}")
+        obs = r.observables
+        print("  species:")
+        for name in r.species:
+            sp = r[name]
+            print(f"    {name}: {sp.count} {sp.body} {sp.role} ({sp.propulsion}, {sp.segments} segments, "
+                  f"length {float(np.mean(sp.length)) if sp.count else 0:.3g} m)")
+            for oname, v in obs.get(name, {}).items():
+                v = np.asarray(v, np.float64)
+                fin = v[np.isfinite(v)]
+                if fin.size:
+                    print(f"      {oname}: final {v[-1]:.4g}, mean {fin.mean():.4g}")
+        counts = r.event_counts()
+        ev = ", ".join(f"{k} {v}" for k, v in counts.items())
+        print(f"  events: {sum(counts.values())} ({ev})")
+    return 0

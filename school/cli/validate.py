@@ -1,0 +1,27 @@
+"""`school validate`: check a scenario file and run nothing."""
+
+from __future__ import annotations
+
+
+def add_parser(sub):
+    p = sub.add_parser("validate", help="check a scenario config and run nothing")
+    p.add_argument("config", help="scenario TOML file")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key before checking (repeatable)")
+    p.add_argument("--seed", type=int, help="replace simulation.seed")
+    p.add_argument("--print", dest="show", action="store_true", help="print the fully resolved config as TOML")
+    return p
+
+
+def run(args) -> int:
+    from ..config import load_config
+
+    cfg = load_config(args.config, args.overrides, args.seed)
+    if args.show:
+        print(cfg.to_toml(), end="")
+    s = cfg.simulation
+    species = ", ".join(f"{sp.name} ×{sp.count}" for sp in cfg.species)
+    frames = int(s.duration * s.frame_rate) + 1
+    print(f"{args.config}: ok: {species}; {s.duration:g} s at dt {s.dt:g} s, ~{frames} frames, seed {s.seed}, "
+          f"behaviour {getattr(cfg.behaviour, 'model', 'none')}, {len(cfg.script)} script entries")
+    return 0

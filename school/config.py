@@ -1,0 +1,634 @@
+"""Scenario configs: the TOML schema, ``--set`` overrides and validation.
+
+A scenario file is loaded into a :class:`Scenario`, a typed and validated
+pydantic object. Every problem found is reported in one
+:class:`~school.errors.SchoolError` whose message lists one problem a line,
+each in the form::
+
+    FILE: key: problem (allowed: ...)
+
+Keys are dotted paths with list indices, as ``--set`` takes them:
+``species.0.initial.spacing``.
+
+Examples
+--------
+>>> from school.config import load_config
+>>> cfg = load_config("configs/single_fish.toml", overrides=["simulation.duration=2"])
+>>> cfg.simulation.duration
+2.0
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+import typing
+from pathlib import Path
+from typing import Any, Literal, Optional, Union
+
+import numpy as np
+import tomli_w
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
+
+from .errors import SchoolError, UnstableSettingError
+from .species import Body, Strict
+
+try:  # the behaviour engineer's [behaviour] schema, when it exists
+    from behaviours.config import BehaviourConfig  # type: ignore
+except ImportError:  # pragma: no cover - shim until behaviours/config.py lands
+
+    class BehaviourConfig(Strict):
+        """The ``[behaviour]`` table: only ``model = "none"`` exists so far."""
+
+        model: Literal["none"] = "none"
+
+
+try:
+    from behaviours.config import SpeciesBehaviour  # type: ignore
+except ImportError:  # pragma: no cover
+    SpeciesBehaviour = None
+
+
+Vec3 = tuple[float, float, float]
+
+LAYOUTS = ("line", "grid", "box", "sphere", "disc")
+COMMANDS = ("steady", "turn", "rapid_start", "climb")
+
+
+# ---------------------------------------------------------------- tables
+
+
+class SimulationConfig(Strict):
+    """``[simulation]``: time stepping, recording and the seed."""
+
+    duration: float = Field(10.0, gt=0.0, le=1.0e7, description="s of simulated time")
+    dt: float = Field(0.002, gt=0.0, le=0.1, description="s, physics step")
+    frame_rate: float = Field(60.0, gt=0.0, le=1.0e5, description="recorded frames per second")
+    seed: int = Field(1, ge=0, le=2**63 - 1, description="seed of the one numpy Generator")
+    checkpoint_interval: float = Field(1.0, gt=0.0, le=1.0e7, description="s of simulated time between checkpoints")
+
+
+class Bounds(Strict):
+    """Soft box ``min``..``max`` (m), for the behaviour layer's wall avoidance."""
+
+    min: Vec3
+    max: Vec3
+
+    @model_validator(mode="after")
+    def _order(self) -> "Bounds":
+        if any(a >= b for a, b in zip(self.min, self.max)):
+            raise ValueError("min must be below max on every axis (allowed: min < max)")
+        return self
+
+
+class Obstacle(Strict):
+    """A solid obstacle; only spheres so far."""
+
+    kind: Literal["sphere"] = "sphere"
+    center: Vec3 = (0.0, 0.0, 0.0)
+    radius: float = Field(1.0, gt=0.0, le=1.0e4, description="m")
+
+
+class WorldConfig(Strict):
+    """``[world]``: the water and what is in it."""
+
+    water_density: float = Field(1000.0, gt=0.0, le=5000.0, description="kg/m³")
+    bounds: Optional[Bounds] = None
+    obstacles: list[Obstacle] = Field(default_factory=list)
+
+
+class Initial(Strict):
+    """``[species.initial]``: where the fish start and how they face."""
+
+    layout: Literal["line", "grid", "box", "sphere", "disc"] = "line"
+    center: Vec3 = (0.0, 0.0, 0.0)
+    radius: float = Field(1.0, gt=0.0, le=1.0e5, description="m, for sphere and disc")
+    size: tuple[float, float, float] = Field((2.0, 2.0, 1.0), description="m, for box and grid")
+    spacing: float = Field(0.5, gt=0.0, le=1.0e4, description="m, for line and grid")
+    heading: Any = Field((1.0, 0.0, 0.0), description='[x, y, z] or "random"')
+    speed: float = Field(0.0, ge=0.0, le=100.0, description="m/s")
+
+    @field_validator("size")
+    @classmethod
+    def _size(cls, v):
+        if any(not math.isfinite(x) or x < 0 or x > 1.0e5 for x in v):
+            raise ValueError("every size must lie in 0..1e5 m (allowed: 0 <= size <= 1e5)")
+        return v
+
+    @field_validator("heading", mode="before")
+    @classmethod
+    def _heading(cls, v):
+        if isinstance(v, str):
+            if v != "random":
+                raise ValueError(f"{v!r} is not a heading (allowed: [x, y, z] or \"random\")")
+            return v
+        if isinstance(v, (list, tuple)) and len(v) == 3 and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in v
+        ):
+            h = tuple(float(x) for x in v)
+            n = math.sqrt(sum(x * x for x in h))
+            if not math.isfinite(n) or n == 0.0:
+                raise ValueError("heading must be a finite, non-zero vector (allowed: [x, y, z] or \"random\")")
+            return h
+        raise ValueError(f"{v!r} is not a heading (allowed: [x, y, z] or \"random\")")
+
+
+class Species(Body):
+    """``[[species]]``: a named set of fish sharing one body (:class:`~school.species.Body`).
+
+    ``length`` is the mean body length (m); each fish's length is drawn
+    uniformly in ``length·(1 ± length_jitter)``.
+    """
+
+    name: str = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_\-]*$", max_length=64)
+    role: Literal["prey", "predator"] = "prey"
+    body: Literal["swimmer", "point"] = "swimmer"
+    count: int = Field(1, ge=0, le=10_000_000)
+    length_jitter: float = Field(0.0, ge=0.0, lt=1.0, description="relative spread of lengths")
+    speed: Optional[float] = Field(None, ge=0.0, le=100.0, description="m/s, cruise speed of point agents")
+    color: Optional[Vec3] = Field(None, description="base colour, RGB 0..1; default by role")
+    initial: Initial = Field(default_factory=Initial)
+
+    @field_validator("color")
+    @classmethod
+    def _color(cls, v):
+        if v is not None and any(not (0.0 <= c <= 1.0) for c in v):
+            raise ValueError("every colour component must lie in 0..1 (allowed: 0 <= c <= 1)")
+        return v
+
+    def base_color(self) -> tuple[float, float, float]:
+        """RGB 0..1: ``color`` or the role's default (silver-blue prey, dark predator)."""
+        if self.color is not None:
+            return tuple(self.color)
+        return (0.55, 0.62, 0.70) if self.role == "prey" else (0.28, 0.31, 0.36)
+
+    def body_model(self) -> Body:
+        """The plain :class:`~school.species.Body` of this species (its physics)."""
+        return Body(**{k: getattr(self, k) for k in Body.model_fields})
+
+
+class ScriptEntry(Strict):
+    """``[[script]]``: a timed command for chosen fish of one species.
+
+    ``steady`` sets the cruise (``frequency`` Hz or ``speed`` m/s);
+    ``turn`` turns by ``angle`` deg (positive = counter-clockwise seen from +z);
+    ``rapid_start`` escapes toward ``angle`` deg from the current heading;
+    ``climb`` sets the pitch to ``angle`` deg (positive = up). ``turn`` and
+    ``rapid_start`` are one-shot: set for one step, then the fish cruises on.
+    """
+
+    time: float = Field(0.0, ge=0.0, le=1.0e7, description="s")
+    species: str
+    fish: Any = Field("all", description='"all" or a list of indices')
+    command: Literal["steady", "turn", "rapid_start", "climb"] = "steady"
+    frequency: Optional[float] = Field(None, ge=0.0, le=40.0, description="Hz")
+    speed: Optional[float] = Field(None, ge=0.0, le=100.0, description="m/s")
+    angle: Optional[float] = Field(None, ge=-720.0, le=720.0, description="deg")
+    strength: Optional[float] = Field(None, ge=0.0, le=1.0, description="0..1, scales the bend")
+
+    @field_validator("fish", mode="before")
+    @classmethod
+    def _fish(cls, v):
+        if v == "all":
+            return "all"
+        if isinstance(v, list) and v and all(isinstance(i, int) and not isinstance(i, bool) for i in v):
+            return list(v)
+        raise ValueError(f"{v!r} is not a choice of fish (allowed: \"all\" or a non-empty list of indices)")
+
+    @model_validator(mode="after")
+    def _fields(self) -> "ScriptEntry":
+        if self.frequency is not None and self.speed is not None:
+            raise ValueError("give frequency or speed, not both (allowed: one of frequency, speed)")
+        if self.command == "steady" and self.frequency is None and self.speed is None:
+            raise ValueError("steady needs frequency or speed (allowed: frequency = Hz or speed = m/s)")
+        if self.command in ("turn", "rapid_start", "climb") and self.angle is None:
+            raise ValueError(f"{self.command} needs angle (allowed: angle = degrees)")
+        return self
+
+
+class Scenario(Strict):
+    """A whole scenario file."""
+
+    simulation: SimulationConfig = Field(default_factory=SimulationConfig)
+    world: WorldConfig = Field(default_factory=WorldConfig)
+    species: list[Species] = Field(min_length=1)
+    behaviour: BehaviourConfig = Field(default_factory=BehaviourConfig)
+    script: list[ScriptEntry] = Field(default_factory=list)
+
+    # -- helpers ------------------------------------------------------
+    def species_index(self, name: str) -> int:
+        for i, s in enumerate(self.species):
+            if s.name == name:
+                return i
+        raise KeyError(name)
+
+    def to_toml(self) -> str:
+        """The fully resolved config as TOML text (round-trips through :func:`parse_config`)."""
+        return tomli_w.dumps(self.model_dump(mode="json", exclude_none=True))
+
+    @property
+    def n_fish(self) -> int:
+        return sum(s.count for s in self.species)
+
+
+# ---------------------------------------------------------------- loading
+
+
+def _parse_value(text: str) -> Any:
+    """A ``--set`` value: a TOML literal, else a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...], file: str = "--set") -> dict:
+    """Apply ``key=value`` overrides to a raw TOML dict in place.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML document.
+    overrides : list of str
+        ``"simulation.duration=5"``, ``"species.0.count=50"``; values are TOML
+        literals (``[1, 0, 0]``, ``"random"``, ``true``), anything else a string.
+    file : str
+        Name used in error messages.
+
+    Raises
+    ------
+    SchoolError
+        For a malformed override or a path through a missing list item.
+    """
+    problems = []
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            problems.append(f"{file}: --set {item}: not of the form key=value (allowed: section.key=value)")
+            continue
+        value = _parse_value(text.strip())
+        parts = key.split(".")
+        node: Any = data
+        trail = []
+        ok = True
+        for j, part in enumerate(parts):
+            last = j == len(parts) - 1
+            trail.append(part)
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) > len(node):
+                    problems.append(
+                        f"{file}: {'.'.join(trail)}: no item {part} (allowed: 0..{max(len(node) - 1, 0)})"
+                    )
+                    ok = False
+                    break
+                idx = int(part)
+                if idx == len(node):  # one past the end appends a new table
+                    node.append({} if not last else value)
+                    if last:
+                        break
+                if last:
+                    node[idx] = value
+                else:
+                    node = node[idx]
+            elif isinstance(node, dict):
+                if last:
+                    node[part] = value
+                else:
+                    nxt = node.get(part)
+                    if nxt is None:
+                        nxt = [] if parts[j + 1].isdigit() else {}
+                        node[part] = nxt
+                    elif not isinstance(nxt, (dict, list)):
+                        problems.append(f"{file}: {'.'.join(trail)}: is a value, not a table (allowed: {'.'.join(trail)}=value)")
+                        ok = False
+                        break
+                    node = nxt
+            else:
+                ok = False
+                break
+        del ok
+    if problems:
+        raise SchoolError("\n".join(problems))
+    return data
+
+
+def _loc_key(loc: tuple) -> str:
+    return ".".join(str(p) for p in loc)
+
+
+def _model_at(loc: tuple) -> tuple[type[BaseModel] | None, Any]:
+    """Walk ``loc`` through the Scenario schema: (model holding the last key, annotation of it)."""
+    model: Any = Scenario
+    ann: Any = Scenario
+    holder = None
+    for part in loc:
+        ann = _strip_optional(ann)
+        origin = typing.get_origin(ann)
+        if isinstance(part, int):
+            if origin in (list, tuple):
+                args = typing.get_args(ann)
+                ann = args[0] if args else Any
+                continue
+            return holder, None
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            holder = ann
+            f = ann.model_fields.get(part)
+            if f is None:
+                return holder, None
+            ann = f.annotation
+        else:
+            return holder, None
+    return holder, ann
+
+
+def _strip_optional(ann):
+    if typing.get_origin(ann) is Union:
+        args = [a for a in typing.get_args(ann) if a is not type(None)]
+        if len(args) == 1:
+            return args[0]
+    return ann
+
+
+def _field(loc: tuple):
+    holder, _ = _model_at(loc)
+    if holder is None or not loc or isinstance(loc[-1], int):
+        return None
+    return holder.model_fields.get(loc[-1])
+
+
+def _bounds_text(loc: tuple) -> str | None:
+    f = _field(loc)
+    if f is None:
+        return None
+    lo = hi = None
+    for m in f.metadata:
+        for attr, sym in (("gt", ">"), ("ge", ">=")):
+            if getattr(m, attr, None) is not None:
+                lo = f"{sym} {getattr(m, attr)}"
+        for attr, sym in (("lt", "<"), ("le", "<=")):
+            if getattr(m, attr, None) is not None:
+                hi = f"{sym} {getattr(m, attr)}"
+    if lo and hi:
+        return f"{lo} and {hi}"
+    return lo or hi
+
+
+def _type_name(v: Any) -> str:
+    return {bool: "boolean", int: "integer", float: "number", str: "string", list: "array", dict: "table"}.get(
+        type(v), type(v).__name__
+    )
+
+
+def _describe(err: dict, file: str) -> str:
+    """One ``FILE: key: problem (allowed: ...)`` line for a pydantic error."""
+    loc = tuple(err["loc"])
+    kind = err["type"]
+    key = _loc_key(loc) or "(top level)"
+    inp = err.get("input")
+    ctx = err.get("ctx") or {}
+    if kind == "extra_forbidden":
+        holder, _ = _model_at(loc[:-1])
+        allowed = list(holder.model_fields) if holder is not None else []
+        close = difflib.get_close_matches(str(loc[-1]), allowed, n=1, cutoff=0.6)
+        hint = f", did you mean {close[0]!r}?" if close else ""
+        return f"{file}: {key}: unknown key{hint} (allowed: {', '.join(allowed)})"
+    if kind == "missing":
+        return f"{file}: {key}: missing required key (allowed: see docs/configs.md)"
+    if kind == "literal_error":
+        _, ann = _model_at(loc)
+        choices = typing.get_args(_strip_optional(ann)) if ann is not None else ()
+        allowed = ", ".join(str(c) for c in choices) if choices else ctx.get("expected", "")
+        return f"{file}: {key}: {inp!r} is not one of the choices (allowed: {allowed})"
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        b = _bounds_text(loc) or err["msg"]
+        return f"{file}: {key}: {inp!r} is out of range (allowed: {b})"
+    if kind in ("too_short", "too_long"):
+        return f"{file}: {key}: {err['msg'].lower()} (allowed: {ctx.get('min_length', 0)}.."
+        f"{ctx.get('max_length', 'any')} items)"
+    if kind == "string_pattern_mismatch":
+        return f"{file}: {key}: {inp!r} is not a valid name (allowed: letters, digits, _ and -, starting with a letter or _)"
+    if kind == "value_error":
+        msg = str(ctx.get("error", err["msg"]))
+        if "(allowed:" not in msg:
+            msg += " (allowed: see docs/configs.md)"
+        return f"{file}: {key}: {msg}"
+    if kind in ("model_type", "model_attributes_type", "dict_type"):
+        return f"{file}: {key}: expected a table, got {_type_name(inp)} {inp!r} (allowed: a table)"
+    if kind in ("list_type", "tuple_type"):
+        return f"{file}: {key}: expected an array, got {_type_name(inp)} {inp!r} (allowed: an array)"
+    if kind.startswith(("float", "int", "bool", "string")):
+        want = {"float": "number", "int": "integer", "bool": "boolean", "string": "string"}[kind.split("_")[0]]
+        if kind in ("int_from_float",):
+            return f"{file}: {key}: {inp!r} is not a whole number (allowed: an integer)"
+        if kind in ("float_finite_number",):
+            return f"{file}: {key}: {inp!r} is not finite (allowed: a finite number)"
+        return f"{file}: {key}: expected {want}, got {_type_name(inp)} {inp!r} (allowed: {want})"
+    return f"{file}: {key}: {err['msg']} (allowed: see docs/configs.md)"
+
+
+def _messages(exc: ValidationError, file: str) -> list[str]:
+    out: list[str] = []
+    for err in exc.errors():
+        line = _describe(err, file)
+        if line not in out:
+            out.append(line)
+    return out
+
+
+# ---------------------------------------------------------------- cross-field checks
+
+
+def body_reach(body: Body) -> float:
+    """Largest distance from the centre of mass to the body surface, in L (straight body)."""
+    from .body import build_tables
+
+    t = build_tables(body)
+    hw = max(body.profile.half_width) * body.profile.width_scale
+    return float(np.max(np.abs(t.rest[:, 0]))) + hw
+
+
+def min_separation(sp: Species) -> float:
+    """Centre-to-centre distance (m) the 3-D layouts keep between fish so that no two overlap.
+
+    Parallel fish (a fixed heading) need one longest body length; fish facing
+    random directions need twice the reach from the centre of mass.
+    """
+    lmax = sp.length * (1.0 + sp.length_jitter)
+    if sp.initial.heading == "random":
+        return 2.0 * body_reach(sp) * lmax
+    return lmax
+
+
+def abreast_width(sp: Species) -> float:
+    """Width (m) a fish sweeps side to side: 2·(tail half-amplitude + half-width), longest fish."""
+    lmax = sp.length * (1.0 + sp.length_jitter)
+    hw = max(sp.profile.half_width) * sp.profile.width_scale
+    return 2.0 * (sp.amplitude + hw) * lmax
+
+
+def _cross_checks(cfg: Scenario, file: str) -> list[str]:
+    from .scenario import layout_capacity  # late: scenario imports this module
+
+    out: list[str] = []
+    sim = cfg.simulation
+    if sim.frame_rate > 1.0 / sim.dt * (1 + 1e-12):
+        out.append(
+            f"{file}: simulation.frame_rate: {sim.frame_rate:g} frames/s is above 1/dt = {1.0 / sim.dt:g} "
+            f"(allowed: <= {1.0 / sim.dt:g})"
+        )
+    names = [s.name for s in cfg.species]
+    for i, s in enumerate(cfg.species):
+        if names.index(s.name) != i:
+            out.append(f"{file}: species.{i}.name: {s.name!r} is used by species {names.index(s.name)} (allowed: a new name)")
+    # stability of dt, per species (the simulation's own limit)
+    try:
+        from .simulation import Simulation  # noqa: F401
+        from .simulation import max_dt
+    except ImportError:  # pragma: no cover - before the physics lands
+        max_dt = None
+    if max_dt is not None:
+        for i, s in enumerate(cfg.species):
+            if s.body != "swimmer" or s.count == 0:
+                continue
+            lmin = s.length * (1.0 - s.length_jitter)
+            try:
+                limit = min(max_dt(s.body_model(), lmin, cfg.world.water_density),
+                            max_dt(s.body_model(), s.length * (1 + s.length_jitter), cfg.world.water_density))
+            except (ValueError, UnstableSettingError) as exc:
+                out.append(f"{file}: species.{i}: {exc} (allowed: see docs/configs.md)")
+                continue
+            if sim.dt > limit:
+                out.append(
+                    f"{file}: simulation.dt: {sim.dt:g} s is above the stable limit {limit:.4g} s of species "
+                    f"{s.name!r} (allowed: <= {limit:.4g})"
+                )
+    for i, s in enumerate(cfg.species):
+        ini = s.initial
+        if ini.heading != "random":
+            h = np.asarray(ini.heading, float)
+            pitch = math.degrees(math.atan2(h[2], math.hypot(h[0], h[1])))
+            if s.body == "swimmer" and abs(pitch) > s.climb.max_pitch + 1e-9:
+                out.append(
+                    f"{file}: species.{i}.initial.heading: pitch {pitch:.3g} deg is steeper than climb.max_pitch "
+                    f"(allowed: |pitch| <= {s.climb.max_pitch:g} deg)"
+                )
+        if s.count <= 1:
+            continue
+        cap, need, what = layout_capacity(s)
+        if ini.layout in ("line", "grid") and ini.spacing < need:
+            out.append(
+                f"{file}: species.{i}.initial.spacing: {ini.spacing:g} m is too small for fish of up to "
+                f"{s.length * (1 + s.length_jitter):g} m ({what}) (allowed: >= {need:.4g})"
+            )
+        elif cap < s.count:
+            key = {"grid": "size", "box": "size", "sphere": "radius", "disc": "radius"}.get(ini.layout, "layout")
+            out.append(
+                f"{file}: species.{i}.initial.{key}: a {ini.layout} of this {key} holds at most {cap} fish "
+                f"{what} without overlap, not {s.count} (allowed: count <= {cap}, or a larger {key})"
+            )
+    for j, e in enumerate(cfg.script):
+        if e.species not in names:
+            close = difflib.get_close_matches(e.species, names, n=1, cutoff=0.5)
+            hint = f", did you mean {close[0]!r}?" if close else ""
+            out.append(f"{file}: script.{j}.species: no species {e.species!r}{hint} (allowed: {', '.join(names)})")
+            continue
+        sp = cfg.species[names.index(e.species)]
+        if isinstance(e.fish, list):
+            bad = [k for k in e.fish if not 0 <= k < sp.count]
+            if bad:
+                out.append(
+                    f"{file}: script.{j}.fish: species {sp.name!r} has no fish {bad[0]} "
+                    f"(allowed: 0..{sp.count - 1})" if sp.count else
+                    f"{file}: script.{j}.fish: species {sp.name!r} has no fish (allowed: \"all\")"
+                )
+            elif len(set(e.fish)) != len(e.fish):
+                out.append(f"{file}: script.{j}.fish: an index is listed twice (allowed: distinct indices)")
+        if sp.body == "swimmer":
+            if e.frequency is not None and e.frequency > sp.gait.max_frequency:
+                out.append(
+                    f"{file}: script.{j}.frequency: {e.frequency:g} Hz is above gait.max_frequency of {sp.name!r} "
+                    f"(allowed: <= {sp.gait.max_frequency:g})"
+                )
+            if e.command == "climb" and abs(e.angle) > sp.climb.max_pitch:
+                out.append(
+                    f"{file}: script.{j}.angle: climb of {e.angle:g} deg is steeper than climb.max_pitch of "
+                    f"{sp.name!r} (allowed: |angle| <= {sp.climb.max_pitch:g})"
+                )
+    return out
+
+
+# ---------------------------------------------------------------- public
+
+
+def parse_config(data: dict, file: str = "<config>") -> Scenario:
+    """Validate a raw dict (parsed TOML) into a :class:`Scenario`.
+
+    Raises
+    ------
+    SchoolError
+        Listing every problem, one ``FILE: key: problem (allowed: ...)`` a line.
+    """
+    try:
+        cfg = Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise SchoolError("\n".join(_messages(exc, file))) from None
+    except (ValueError, TypeError) as exc:  # a validator that failed outside pydantic's wrapping
+        raise SchoolError(f"{file}: (top level): {exc} (allowed: see docs/configs.md)") from None
+    problems = _cross_checks(cfg, file)
+    if problems:
+        raise SchoolError("\n".join(problems))
+    return cfg
+
+
+def read_toml(path: str | Path) -> dict:
+    """Parse a TOML file; a missing or malformed file is a :class:`SchoolError`."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SchoolError(f"{p}: (file): no such file (allowed: a TOML scenario file)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SchoolError(f"{p}: (file): cannot read: {exc} (allowed: a UTF-8 TOML file)") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SchoolError(f"{p}: (syntax): {exc} (allowed: TOML, see docs/configs.md)") from None
+
+
+def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None) -> Scenario:
+    """Load, override and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    overrides : list of str
+        ``--set`` items, ``dotted.key=value``.
+    seed : int, optional
+        Replaces ``simulation.seed`` (the ``--seed`` option).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    SchoolError
+        Every problem, one ``FILE: key: problem (allowed: ...)`` a line.
+    """
+    data = read_toml(path)
+    apply_overrides(data, list(overrides), file=str(path))
+    if seed is not None:
+        sim = data.setdefault("simulation", {})
+        if isinstance(sim, dict):
+            sim["seed"] = seed
+    return parse_config(data, file=str(path))
+
+
+__all__ = [
+    "Scenario", "SimulationConfig", "WorldConfig", "Bounds", "Obstacle", "Species", "Initial", "ScriptEntry",
+    "BehaviourConfig", "load_config", "parse_config", "apply_overrides", "read_toml", "min_separation",
+    "abreast_width", "body_reach", "LAYOUTS", "COMMANDS",
+]

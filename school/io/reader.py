@@ -1,0 +1,379 @@
+"""Lazy reading of run files (``docs/run-file.md``), with no re-simulation.
+
+>>> from school.io import open_run
+>>> with open_run("runs/school.h5") as run:                # doctest: +SKIP
+...     run.species                                         # ['mackerel']
+...     run.times                                           # (T,) s
+...     pos = run["mackerel"].position[10:20]               # (10, N, 3) float32, read on demand
+...     run.events["kind"], run.config.simulation.dt
+
+Frames that a killed writer had flushed are all readable: the number of
+frames is the shortest length over every element, clock and observable.
+Any file that is not a readable run file gives one :class:`SchoolError`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from ..errors import SchoolError
+from .writer import ELEMENTS
+
+
+def _text(v) -> str:
+    if isinstance(v, (bytes, np.bytes_)):
+        return bytes(v).rstrip(b"\0").decode("utf-8", "replace")
+    if isinstance(v, np.ndarray):
+        return _text(v[()]) if v.shape == () else str(v)
+    return str(v)
+
+
+def _names(v) -> tuple[str, ...]:
+    return tuple(_text(x) for x in np.atleast_1d(v))
+
+
+class Element:
+    """One time-dependent element: ``value`` sliced on demand, at most ``n_frames`` frames.
+
+    Indexing with ``[i]``, ``[a:b]``, ``[a:b, fish]`` reads only those frames.
+    Attributes: ``shape`` (T, ...), ``dtype``, ``names`` (for ``mode``), ``times`` (T,), ``steps`` (T,).
+    """
+
+    def __init__(self, run: "Run", group: h5py.Group, path: str):
+        self._run, self._g, self.path = run, group, path
+        self._value = group["value"]
+
+    @property
+    def shape(self) -> tuple:
+        return (self._run.n_frames,) + tuple(self._value.shape[1:])
+
+    @property
+    def dtype(self):
+        return self._value.dtype
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return _names(self._value.attrs["names"]) if "names" in self._value.attrs else ()
+
+    @property
+    def times(self) -> np.ndarray:
+        return self._run._read(self._g["time"], slice(0, self._run.n_frames), self.path + "/time")
+
+    @property
+    def steps(self) -> np.ndarray:
+        return self._run._read(self._g["step"], slice(0, self._run.n_frames), self.path + "/step")
+
+    def __len__(self) -> int:
+        return self._run.n_frames
+
+    def _frames(self, key):
+        T = self._run.n_frames
+        first, rest = (key[0], key[1:]) if isinstance(key, tuple) else (key, ())
+        if isinstance(first, slice):
+            first = slice(*first.indices(T))
+        elif isinstance(first, (int, np.integer)):
+            i = int(first) + (T if first < 0 else 0)
+            if not 0 <= i < T:
+                raise IndexError(f"frame {first} out of range 0..{T - 1}")
+            first = i
+        elif first is Ellipsis:
+            first, rest = slice(0, T), (Ellipsis,) + tuple(rest)
+        else:  # an index array
+            a = np.asarray(first)
+            a = np.where(a < 0, a + T, a)
+            if a.size and (a.min() < 0 or a.max() >= T):
+                raise IndexError(f"frame index out of range 0..{T - 1}")
+            first = a
+        return (first,) + tuple(rest)
+
+    def __getitem__(self, key) -> np.ndarray:
+        return self._run._read(self._value, self._frames(key), self.path)
+
+    def __array__(self, dtype=None, copy=None):
+        a = self[:]
+        return a.astype(dtype) if dtype is not None else a
+
+    def __repr__(self) -> str:
+        return f"<Element {self.path} shape={self.shape} dtype={self.dtype}>"
+
+
+class SpeciesData:
+    """One particle group: static data loaded at once, elements lazily.
+
+    Attributes
+    ----------
+    name, role, body, propulsion : str
+    segments : int
+    count : int
+        N.
+    length : ndarray (N,) m
+    color : ndarray (N, 3)
+    profile_s, profile_half_width, profile_depth : ndarray (K,)
+    fin_names : tuple of str
+    fin_position, fin_area, fin_span : ndarray (F,)
+    position, velocity, heading, backbone, mode, alive : Element
+    """
+
+    def __init__(self, run: "Run", name: str, g: h5py.Group):
+        self.name = name
+        self._g = g
+        a = g.attrs
+        self.role = _text(a.get("role", b"prey"))
+        self.body = _text(a.get("body", b"swimmer"))
+        self.propulsion = _text(a.get("propulsion", b""))
+        self.segments = int(a.get("segments", 0))
+        for key in ("length", "color", "profile_s", "profile_half_width", "profile_depth", "fin_position",
+                    "fin_area", "fin_span"):
+            setattr(self, key, run._read(g[key], (), f"particles/{name}/{key}") if key in g else None)
+        self.fin_names = _names(g["fin_position"].attrs["names"]) if "fin_position" in g else ()
+        if self.fin_position is not None and self.fin_position.size == 0:
+            self.fin_names = ()
+        self.elements: dict[str, Element] = {}
+        for el in g:
+            sub = g[el]
+            if isinstance(sub, h5py.Group) and "value" in sub:
+                self.elements[el] = Element(run, sub, f"particles/{name}/{el}")
+        missing = [e for e in ELEMENTS if e not in self.elements]
+        if missing:
+            raise SchoolError(f"{run.path}: particles/{name}: missing element {missing[0]} (not a complete run file)")
+        self.count = int(self.elements["position"]._value.shape[1])
+
+    def __getattr__(self, key):
+        els = self.__dict__.get("elements", {})
+        if key in els:
+            return els[key]
+        raise AttributeError(key)
+
+    def __getitem__(self, key) -> Element:
+        return self.elements[key]
+
+    def __repr__(self) -> str:
+        return f"<SpeciesData {self.name!r} N={self.count} role={self.role}>"
+
+
+class Run:
+    """A run file opened for reading. Use :func:`open_run`.
+
+    Attributes
+    ----------
+    path : Path
+    species : list of str
+        Particle groups, in file order.
+    n_frames : int
+    seed : int
+    dt : float
+    software_version : str
+    config_text : str
+        The resolved TOML config.
+    status : dict
+        ``closed_cleanly`` (bool), ``last_frame`` (int), ``stop_reason`` (str).
+    """
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        if not self.path.exists():
+            raise SchoolError(f"{self.path}: no such file (allowed: a run file written by `school run`)")
+        self.f = _open(self.path)
+        try:
+            self._load()
+        except SchoolError:
+            self.f.close()
+            raise
+        except (OSError, KeyError, ValueError, RuntimeError, TypeError) as exc:
+            self.f.close()
+            raise SchoolError(f"{self.path}: not a readable school run file ({_short(exc)})") from None
+
+    def _load(self):
+        f = self.f
+        if "h5md" not in f or "particles" not in f:
+            raise SchoolError(f"{self.path}: not a school run file: no /h5md and /particles groups (a foreign HDF5 file)")
+        creator = _text(f["h5md/creator"].attrs.get("name", b"")) if "h5md/creator" in f else ""
+        if creator != "school":
+            raise SchoolError(f"{self.path}: not a school run file: written by {creator or 'an unknown program'!r}")
+        self._data = {name: SpeciesData(self, name, f["particles"][name]) for name in f["particles"]}
+        p = f["parameters"].attrs if "parameters" in f else {}
+        self.config_text = _text(p.get("config", b""))
+        self.seed = int(p.get("seed", -1))
+        self.dt = float(p.get("dt", np.nan))
+        self.software_version = _text(p.get("software_version", b""))
+        st = f["status"].attrs if "status" in f else {}
+        self.status = {
+            "closed_cleanly": bool(st.get("closed_cleanly", False)),
+            "last_frame": int(st.get("last_frame", -1)),
+            "stop_reason": _text(st.get("stop_reason", b"unknown")),
+        }
+        self._config = None
+        self._n = self._count_frames()
+
+    def _count_frames(self) -> int:
+        lengths = []
+        for sp in self._data.values():
+            for e in sp.elements.values():
+                lengths += [e._value.shape[0], e._g["step"].shape[0], e._g["time"].shape[0]]
+        if "observables" in self.f:
+            for sp in self.f["observables"].values():
+                for e in sp.values():
+                    if isinstance(e, h5py.Group) and "value" in e:
+                        lengths.append(e["value"].shape[0])
+        return int(min(lengths)) if lengths else 0
+
+    # -- data ----------------------------------------------------------
+    @property
+    def species(self) -> list[str]:
+        return list(self._data)
+
+    def __getitem__(self, name: str) -> SpeciesData:
+        try:
+            return self._data[name]
+        except KeyError:
+            raise SchoolError(f"{self.path}: no species {name!r} (allowed: {', '.join(self._data)})") from None
+
+    @property
+    def n_frames(self) -> int:
+        return self._n
+
+    @property
+    def times(self) -> np.ndarray:
+        """Frame times (T,), s."""
+        if not self._data:
+            return np.zeros(0)
+        return next(iter(self._data.values())).position.times
+
+    @property
+    def steps(self) -> np.ndarray:
+        if not self._data:
+            return np.zeros(0, np.int64)
+        return next(iter(self._data.values())).position.steps
+
+    @property
+    def duration(self) -> float:
+        """Simulated time of the last frame, s."""
+        t = self.times
+        return float(t[-1]) if t.size else 0.0
+
+    @property
+    def events(self) -> dict[str, Any]:
+        """``time`` (E,) s, ``species`` (E,), ``fish`` (E,), ``kind`` (E,) int8, ``value`` (E,); plus
+        ``kind_names`` and ``species_names``. Only events no later than the last frame on disk."""
+        if "events" not in self.f:
+            return {"time": np.zeros(0), "species": np.zeros(0, np.int32), "fish": np.zeros(0, np.int32),
+                    "kind": np.zeros(0, np.int8), "value": np.zeros(0), "kind_names": (), "species_names": ()}
+        ev = self.f["events"]
+        n = min(ev[k].shape[0] for k in ("time", "species", "fish", "kind", "value"))
+        out: dict[str, Any] = {k: self._read(ev[k], slice(0, n), f"events/{k}") for k in
+                               ("time", "species", "fish", "kind", "value")}
+        out["kind_names"] = _names(ev["kind"].attrs["names"])
+        out["species_names"] = _names(ev.attrs["names_species"])
+        return out
+
+    def event_counts(self) -> dict[str, int]:
+        """Number of events per kind name."""
+        ev = self.events
+        counts = np.bincount(ev["kind"].astype(np.int64), minlength=len(ev["kind_names"])) if ev["kind"].size else \
+            np.zeros(len(ev["kind_names"]), np.int64)
+        return {name: int(c) for name, c in zip(ev["kind_names"], counts)}
+
+    @property
+    def observables(self) -> dict[str, dict[str, np.ndarray]]:
+        """``{species: {name: (T,) array}}`` read in full (they are small)."""
+        out: dict[str, dict[str, np.ndarray]] = {}
+        if "observables" not in self.f:
+            return out
+        for sp, g in self.f["observables"].items():
+            out[sp] = {name: self._read(e["value"], slice(0, self.n_frames), f"observables/{sp}/{name}")
+                       for name, e in g.items() if isinstance(e, h5py.Group) and "value" in e}
+        return out
+
+    @property
+    def config(self):
+        """The run's :class:`~school.config.Scenario`, parsed from ``/parameters``."""
+        if self._config is None:
+            import tomllib
+
+            from ..config import parse_config
+
+            try:
+                data = tomllib.loads(self.config_text)
+            except tomllib.TOMLDecodeError as exc:
+                raise SchoolError(f"{self.path}: /parameters config: not TOML ({exc})") from None
+            self._config = parse_config(data, file=f"{self.path}:/parameters")
+        return self._config
+
+    def refresh(self) -> None:
+        """Re-read the extent of a file that a SWMR writer is still appending to."""
+        for sp in self._data.values():
+            for e in sp.elements.values():
+                for d in (e._value, e._g["step"], e._g["time"]):
+                    d.refresh()
+        if "observables" in self.f:
+            self.f["observables"].visititems(lambda n, o: o.refresh() if isinstance(o, h5py.Dataset) else None)
+        if "events" in self.f:
+            for d in self.f["events"].values():
+                d.refresh()
+        self._n = self._count_frames()
+
+    def _read(self, ds: h5py.Dataset, key, what: str) -> np.ndarray:
+        try:
+            return ds[key]
+        except (OSError, RuntimeError, ValueError) as exc:
+            raise SchoolError(f"{self.path}: {what}: cannot read ({_short(exc)}); the file is corrupt") from None
+
+    def close(self) -> None:
+        self.f.close()
+
+    def __enter__(self) -> "Run":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"<Run {str(self.path)!r} species={self.species} frames={self.n_frames}>"
+
+
+def _short(exc: Exception) -> str:
+    s = str(exc).strip().splitlines()
+    return s[0] if s else type(exc).__name__
+
+
+def _open(path: Path) -> h5py.File:
+    """Open read-only, in SWMR-read mode when possible (the writer may still be running or killed)."""
+    if not h5py.is_hdf5(str(path)):
+        try:
+            size = path.stat().st_size
+        except OSError:
+            size = -1
+        raise SchoolError(f"{path}: not an HDF5 file ({size} bytes; truncated, corrupt or of another format)")
+    last = None
+    for kw in ({"swmr": True}, {}):
+        try:
+            return h5py.File(path, "r", locking=False, **kw)
+        except (OSError, ValueError) as exc:
+            last = exc
+    raise SchoolError(f"{path}: cannot open the HDF5 file ({_short(last)}); it is truncated or corrupt")
+
+
+def open_run(path: str | Path) -> Run:
+    """Open a run file lazily.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Run
+
+    Raises
+    ------
+    SchoolError
+        If the file is missing, truncated, corrupt or not a school run file.
+    """
+    return Run(path)
+
+
+__all__ = ["open_run", "Run", "SpeciesData", "Element"]

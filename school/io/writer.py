@@ -1,0 +1,424 @@
+"""The recorder: writes a run file that follows ``docs/run-file.md`` (H5MD 1.1).
+
+The whole layout is created up front, then the file switches to SWMR mode
+(no object can be created after that). Frames are buffered in memory in
+float32, one buffer per species holding the frames of the chunk being
+filled; a chunk is a whole number of frames. Buffers are written when a
+chunk fills and at every flush, which happens at least every
+``flush_seconds`` of wall time, so a writer killed at any moment leaves a
+file whose flushed frames a reader can open.
+
+Example
+-------
+>>> rec = Recorder(path, config, species_meta, checkpoint_template)   # doctest: +SKIP
+>>> rec.start()                           # SWMR from here on
+>>> rec.record(step, time, groups)        # at the frame rate
+>>> rec.add_events(time, species, fish, kind, value)
+>>> rec.checkpoint(state, step)
+>>> rec.close("completed")
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import h5py
+import numpy as np
+
+from .. import __version__
+from ..commands import MODE_NAMES
+from . import checkpoint as ckpt
+
+EVENT_NAMES_DEFAULT = ("turn_start", "rapid_start", "capture")
+ELEMENTS = ("position", "velocity", "heading", "backbone", "mode", "alive")
+UNITS = {"position": "m", "velocity": "m s-1", "heading": "", "backbone": "m", "speed": "m s-1"}
+STATUS_TEXT = 256
+CHUNK_BYTES = 1 << 16   # aim of a chunk's size; a chunk never splits a frame
+MAX_FRAMES_PER_CHUNK = 256
+
+
+def _s(text: str, n: int | None = None) -> np.bytes_:
+    """A fixed-length string (SWMR readers cannot read variable-length ones)."""
+    b = str(text).encode("utf-8")
+    if n is not None:
+        b = b[:n].ljust(n, b"\0") if len(b) < n else b[:n]
+    return np.bytes_(b)
+
+
+def _names(items: Sequence[str]) -> np.ndarray:
+    return np.array([str(x).encode() for x in items], dtype="S")
+
+
+@dataclass
+class SpeciesMeta:
+    """Static description of one species in the file.
+
+    Attributes
+    ----------
+    name : str
+    n : int
+        Number of fish N.
+    points : int
+        Control points per backbone, n+1.
+    role, body, propulsion : str
+    segments : int
+    length : ndarray (N,)
+        m.
+    color : ndarray (N, 3)
+        RGB 0..1.
+    profile_s, profile_half_width, profile_depth : ndarray (K,)
+        Outline in fractions of L (half-width and depth already scaled).
+    fin_names : tuple of str
+    fin_position, fin_area, fin_span : ndarray (F,)
+    """
+
+    name: str
+    n: int
+    points: int
+    role: str
+    body: str
+    propulsion: str
+    segments: int
+    length: np.ndarray
+    color: np.ndarray
+    profile_s: np.ndarray
+    profile_half_width: np.ndarray
+    profile_depth: np.ndarray
+    fin_names: tuple = ()
+    fin_position: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fin_area: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fin_span: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def frame_shapes(self) -> dict[str, tuple[tuple, Any]]:
+        N, P = self.n, self.points
+        return {
+            "position": ((N, 3), np.float32),
+            "velocity": ((N, 3), np.float32),
+            "heading": ((N, 3), np.float32),
+            "backbone": ((N, P, 3), np.float32),
+            "mode": ((N,), np.int8),
+            "alive": ((N,), np.bool_),
+        }
+
+    def frames_per_chunk(self) -> int:
+        per = max(1, self.n * self.points * 3 * 4)
+        return int(min(MAX_FRAMES_PER_CHUNK, max(1, CHUNK_BYTES // per)))
+
+
+class _Series:
+    """A set of datasets sharing a frame axis, written through a chunk-aligned buffer."""
+
+    def __init__(self, datasets: dict[str, h5py.Dataset], k: int):
+        self.ds = datasets
+        self.k = k
+        self.buf = {n: np.empty((k,) + d.shape[1:], d.dtype) for n, d in datasets.items()}
+        self.start = 0      # frame index of buf[0]; a multiple of k
+        self.fill = 0       # frames in the buffer
+        self.dirty = False  # frames in the buffer not yet on disk
+
+    def put(self, values: dict[str, np.ndarray]) -> None:
+        i = self.fill
+        for n, b in self.buf.items():
+            b[i] = values[n]
+        self.fill += 1
+        self.dirty = True
+        if self.fill == self.k:
+            self.write()
+            self.start += self.k
+            self.fill = 0
+
+    def write(self) -> None:
+        if not self.dirty:
+            return
+        end = self.start + self.fill
+        for n, d in self.ds.items():
+            if d.shape[0] < end:
+                d.resize(end, axis=0)
+            d[self.start:end] = self.buf[n][: self.fill]
+        self.dirty = False
+
+    def preload(self, n_frames: int) -> None:
+        """After copying ``n_frames`` frames into the datasets, hold the last partial chunk in the buffer."""
+        self.start = (n_frames // self.k) * self.k
+        self.fill = n_frames - self.start
+        for n, d in self.ds.items():
+            if self.fill:
+                self.buf[n][: self.fill] = d[self.start:n_frames]
+        self.dirty = False
+
+
+class Recorder:
+    """Writes one run file.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file (overwritten).
+    config_text : str
+        The fully resolved config as TOML.
+    seed : int
+    dt : float
+        Physics step, s (``time = step·dt``).
+    species : list of SpeciesMeta
+    checkpoint_template : dict of str to ndarray
+        One array per state entry, to size the checkpoint datasets.
+    observables : sequence of str
+        Names of per-frame, per-species observables (``speed`` at least).
+    event_names : sequence of str
+        Names of the event kinds, in code order.
+    flush_seconds : float
+        Longest wall time between flushes, s.
+    compression : int
+        gzip level.
+    author : str
+    """
+
+    def __init__(self, path, config_text: str, seed: int, dt: float, species: list[SpeciesMeta],
+                 checkpoint_template: dict[str, np.ndarray], observables: Sequence[str] = ("speed",),
+                 event_names: Sequence[str] = EVENT_NAMES_DEFAULT, flush_seconds: float = 0.5,
+                 compression: int = 4, author: str = "school user"):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.dt = float(dt)
+        self.species = list(species)
+        self.observables = tuple(observables)
+        self.flush_seconds = float(flush_seconds)
+        self.n_frames = 0
+        self.n_events = 0
+        self._seq = 0
+        self._events: list[tuple] = []
+        self._closed = False
+        self._swmr = False
+        self._last_flush = _time.monotonic()
+        f = self.f = h5py.File(self.path, "w", libver=("v110", "v110"))
+        comp = dict(compression="gzip", compression_opts=int(compression), shuffle=True)
+
+        h = f.create_group("h5md")
+        h.attrs["version"] = np.array([1, 1], np.int32)
+        h.create_group("author").attrs["name"] = _s(author)
+        c = h.create_group("creator")
+        c.attrs["name"] = _s("school")
+        c.attrs["version"] = _s(__version__)
+
+        k_clock = MAX_FRAMES_PER_CHUNK
+        step = f.create_dataset("clock/step", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(k_clock,), **comp)
+        tim = f.create_dataset("clock/time", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(k_clock,), **comp)
+        tim.attrs["unit"] = _s("s")
+        self._clock = _Series({"step": step, "time": tim}, k_clock)
+
+        parts = f.create_group("particles")
+        obs = f.create_group("observables")
+        self._series: list[tuple[SpeciesMeta, _Series, _Series]] = []
+        for sp in self.species:
+            g = parts.create_group(sp.name)
+            for key in ("role", "body", "propulsion"):
+                g.attrs[key] = _s(getattr(sp, key))
+            g.attrs["segments"] = np.int32(sp.segments)
+            box = g.create_group("box")
+            box.attrs["dimension"] = np.int32(3)
+            box.attrs["boundary"] = _names(["none"] * 3)
+            k = sp.frames_per_chunk()
+            dsets = {}
+            for el, (shape, dtype) in sp.frame_shapes().items():
+                e = g.create_group(el)
+                e["step"] = step      # hard links: H5MD lets elements share one clock
+                e["time"] = tim
+                d = e.create_dataset("value", shape=(0,) + shape, maxshape=(None,) + shape, dtype=dtype,
+                                     chunks=(k,) + tuple(max(1, s) for s in shape), **comp)
+                if el in UNITS and UNITS[el]:
+                    d.attrs["unit"] = _s(UNITS[el])
+                if el == "mode":
+                    d.attrs["names"] = _names(MODE_NAMES)
+                dsets[el] = d
+            g.create_dataset("length", data=np.asarray(sp.length, np.float32)).attrs["unit"] = _s("m")
+            g.create_dataset("color", data=np.asarray(sp.color, np.float32).reshape(sp.n, 3))
+            g.create_dataset("profile_s", data=np.asarray(sp.profile_s, np.float32))
+            g.create_dataset("profile_half_width", data=np.asarray(sp.profile_half_width, np.float32))
+            g.create_dataset("profile_depth", data=np.asarray(sp.profile_depth, np.float32))
+            fp = g.create_dataset("fin_position", data=np.asarray(sp.fin_position, np.float32))
+            fp.attrs["names"] = _names(sp.fin_names or ["none"])
+            g.create_dataset("fin_area", data=np.asarray(sp.fin_area, np.float32))
+            g.create_dataset("fin_span", data=np.asarray(sp.fin_span, np.float32))
+            og = obs.create_group(sp.name)
+            odsets = {}
+            for name in self.observables:
+                e = og.create_group(name)
+                e["step"] = step
+                e["time"] = tim
+                d = e.create_dataset("value", shape=(0,), maxshape=(None,), dtype=np.float32,
+                                     chunks=(k_clock,), **comp)
+                if name in UNITS and UNITS[name]:
+                    d.attrs["unit"] = _s(UNITS[name])
+                odsets[name] = d
+            self._series.append((sp, _Series(dsets, k), _Series(odsets, k_clock)))
+
+        ev = f.create_group("events")
+        ev.attrs["names_species"] = _names([sp.name for sp in self.species] or ["none"])
+        self._ev = {}
+        for name, dtype in (("time", np.float64), ("species", np.int32), ("fish", np.int32), ("kind", np.int8),
+                            ("value", np.float64)):
+            self._ev[name] = ev.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(1024,),
+                                               **comp)
+        self._ev["kind"].attrs["names"] = _names(event_names)
+        self._ev["time"].attrs["unit"] = _s("s")
+
+        p = f.create_group("parameters")
+        p.attrs["config"] = _s(config_text)
+        p.attrs["seed"] = np.int64(seed)
+        p.attrs["software_version"] = _s(__version__)
+        p.attrs["dt"] = np.float64(dt)
+
+        st = f.create_group("status")
+        st.attrs["closed_cleanly"] = np.bool_(False)
+        st.attrs["last_frame"] = np.int64(-1)
+        st.attrs["stop_reason"] = _s("running", STATUS_TEXT)
+
+        ckpt.create_slots(f, checkpoint_template)
+
+    # -- lifecycle -----------------------------------------------------
+    def copy_frames(self, src: h5py.File, n_frames: int, n_events: int) -> None:
+        """Copy the first ``n_frames`` frames and ``n_events`` events of ``src`` (a resume). Before :meth:`start`."""
+        block = 256
+        for sp, ser, oser in self._series:
+            for el, d in ser.ds.items():
+                s = src[f"particles/{sp.name}/{el}/value"]
+                d.resize(n_frames, axis=0)
+                for a in range(0, n_frames, block):
+                    d[a:min(n_frames, a + block)] = s[a:min(n_frames, a + block)]
+            for name, d in oser.ds.items():
+                d.resize(n_frames, axis=0)
+                path = f"observables/{sp.name}/{name}/value"
+                if path in src:
+                    d[:] = src[path][:n_frames]
+                else:
+                    d[:] = np.nan
+            ser.preload(n_frames)
+            oser.preload(n_frames)
+        for name in ("step", "time"):
+            d = self._clock.ds[name]
+            d.resize(n_frames, axis=0)
+            d[:] = src[f"particles/{self.species[0].name}/position/{name}"][:n_frames] if self.species else []
+        self._clock.preload(n_frames)
+        for name, d in self._ev.items():
+            d.resize(n_events, axis=0)
+            if n_events:
+                d[:] = src[f"events/{name}"][:n_events]
+        self.n_frames = n_frames
+        self.n_events = n_events
+
+    def start(self) -> None:
+        """Switch to SWMR mode: from here on readers may open the file while it is written."""
+        self.f.flush()
+        self.f.swmr_mode = True
+        self._swmr = True
+
+    def record(self, step: int, time: float, groups: Sequence[Any]) -> None:
+        """Append one frame.
+
+        Parameters
+        ----------
+        step : int
+            Physics step index of the frame.
+        time : float
+            s.
+        groups : sequence
+            One group per species of the file, in order, each with
+            ``position (N,3)``, ``velocity (N,3)``, ``heading (N,3)``,
+            ``backbone (N,n+1,3)``, ``mode (N,)``, ``alive (N,)``.
+        """
+        self._clock.put({"step": step, "time": time})
+        for (sp, ser, oser), g in zip(self._series, groups):
+            vals = {el: getattr(g, el) for el in ELEMENTS}
+            ser.put(vals)
+            oser.put(self._observe(g, vals))
+        self.n_frames += 1
+        self.tick()
+
+    def _observe(self, g, vals) -> dict[str, float]:
+        out = {}
+        v = np.asarray(vals["velocity"])
+        alive = np.asarray(vals["alive"], bool)
+        for name in self.observables:
+            if name == "speed":
+                sp = np.sqrt(np.einsum("ij,ij->i", v, v))
+                out[name] = float(sp[alive].mean()) if alive.any() else np.nan
+            elif name == "alive":
+                out[name] = float(alive.sum())
+            else:
+                fn = getattr(g, "observables", None)
+                val = fn().get(name, np.nan) if callable(fn) else np.nan
+                out[name] = float(val)
+        return out
+
+    def add_events(self, time, species, fish, kind, value) -> None:
+        """Queue events (arrays of equal length, or scalars): time s, species index, fish index, kind code, value."""
+        t = np.atleast_1d(np.asarray(time, np.float64))
+        n = t.shape[0]
+        if n == 0:
+            return
+        b = lambda a, dt: np.broadcast_to(np.asarray(a, dt), (n,))  # noqa: E731
+        self._events.append((t, b(species, np.int32), b(fish, np.int32), b(kind, np.int8), b(value, np.float64)))
+
+    @property
+    def events_total(self) -> int:
+        """Events written plus queued."""
+        return self.n_events + sum(e[0].shape[0] for e in self._events)
+
+    def tick(self) -> None:
+        """Flush if ``flush_seconds`` of wall time have passed since the last flush (cheap to call every step)."""
+        if _time.monotonic() - self._last_flush >= self.flush_seconds:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write every buffered frame and event, then flush the file."""
+        self._clock.write()
+        for _, ser, oser in self._series:
+            ser.write()
+            oser.write()
+        if self._events:
+            cols = [np.concatenate([e[i] for e in self._events]) for i in range(5)]
+            n = cols[0].shape[0]
+            for (name, d), col in zip(self._ev.items(), cols):
+                d.resize(self.n_events + n, axis=0)
+                d[self.n_events:] = col
+            self.n_events += n
+            self._events.clear()
+        self.f.flush()
+        self._last_flush = _time.monotonic()
+
+    def checkpoint(self, state: dict[str, np.ndarray], step: int) -> None:
+        """Store the full state (double precision) after flushing frames and events."""
+        self.flush()
+        ckpt.write_slot(self.f, self._seq, state, self.n_frames, step, self.n_events)
+        self._seq += 1
+        self._last_flush = _time.monotonic()
+
+    def close(self, reason: str = "completed") -> None:
+        """Flush, close, and mark the file closed cleanly with ``reason``."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.flush()
+        finally:
+            self.f.close()
+        with h5py.File(self.path, "r+", libver=("v110", "v110")) as f:
+            st = f["status"]
+            st.attrs["closed_cleanly"] = np.bool_(True)
+            st.attrs["last_frame"] = np.int64(self.n_frames - 1)
+            st.attrs["stop_reason"] = _s(reason, STATUS_TEXT)
+
+    def abandon(self) -> None:
+        """Close the file without marking it clean (after an error while writing)."""
+        if not self._closed:
+            self._closed = True
+            try:
+                self.f.close()
+            except Exception:  # pragma: no cover - best effort
+                pass
+
+
+__all__ = ["Recorder", "SpeciesMeta", "ELEMENTS"]

@@ -1,0 +1,345 @@
+"""The run loop shared by ``school run`` and the Python API.
+
+>>> from school.runner import run
+>>> summary = run("configs/single_fish.toml", "runs/single_fish.h5")   # doctest: +SKIP
+>>> summary = run(None, "runs/single_fish.h5", resume=True)             # doctest: +SKIP
+
+One step of the loop: reset last step's one-shot commands, let the behaviour
+engine write commands, fire the script entries due, step the physics,
+collect events; at a frame's step record it; at checkpoint intervals store
+the full state. SIGINT and SIGTERM set a flag checked every step: the loop
+stops, stores a checkpoint and closes the file cleanly. A non-finite state
+closes the file (every earlier frame kept) and raises
+:class:`~school.errors.NonFiniteStateError`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import threading
+import time as _time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .config import Scenario, Species, load_config, parse_config
+from .errors import NonFiniteStateError, SchoolError
+from .io import checkpoint as ckpt
+from .io.writer import Recorder, SpeciesMeta
+
+
+@dataclass
+class RunSummary:
+    """What a run did.
+
+    Attributes
+    ----------
+    path : Path
+    frames : int
+        Frames in the file.
+    steps : int
+        Physics steps of the state at the end.
+    sim_time : float
+        s.
+    wall_time : float
+        s spent in this call.
+    fish_steps_per_s : float
+        Fish·steps per wall-clock second of this call.
+    events : dict
+        Events per kind name, in the file.
+    stop_reason : str
+    completed : bool
+    """
+
+    path: Path
+    frames: int
+    steps: int
+    sim_time: float
+    wall_time: float
+    fish_steps_per_s: float
+    events: dict = field(default_factory=dict)
+    stop_reason: str = "completed"
+    completed: bool = True
+
+    def text(self) -> str:
+        ev = ", ".join(f"{k} {v}" for k, v in self.events.items() if v) or "none"
+        return (f"{self.stop_reason}: {self.frames} frames, t = {self.sim_time:.4g} s in {self.wall_time:.3g} s wall "
+                f"({self.fish_steps_per_s:.3g} fish·steps/s); events: {ev}; wrote {self.path}")
+
+
+def species_meta(sp: Species, group) -> SpeciesMeta:
+    """Static appearance data of one group for the run file (profile scaled, fins in L units)."""
+    from .body import FIN_NAMES
+
+    fins = [(k, getattr(sp.fins, k)) for k in FIN_NAMES if getattr(sp.fins, k) is not None]
+    n = int(group.n)
+    color = np.broadcast_to(np.asarray(sp.base_color(), np.float32), (n, 3))
+    bb = np.asarray(group.backbone)
+    return SpeciesMeta(
+        name=sp.name, n=n, points=int(bb.shape[1]), role=sp.role, body=sp.body, propulsion=sp.propulsion,
+        segments=sp.segments, length=np.asarray(group.length, np.float64), color=color,
+        profile_s=np.asarray(sp.profile.s), profile_half_width=np.asarray(sp.profile.half_width) * sp.profile.width_scale,
+        profile_depth=np.asarray(sp.profile.depth) * sp.profile.depth_scale,
+        fin_names=tuple(k for k, _ in fins), fin_position=np.array([f.position for _, f in fins]),
+        fin_area=np.array([f.area for _, f in fins]), fin_span=np.array([f.span for _, f in fins]),
+    )
+
+
+class _Stop:
+    """Signal flag: SIGINT/SIGTERM ask the loop to stop at the end of the step."""
+
+    def __init__(self):
+        self.signal: int | None = None
+
+    def __call__(self, signum, frame):
+        if self.signal is not None and signum == signal.SIGINT:  # a second Ctrl-C: stop at once
+            raise KeyboardInterrupt
+        self.signal = signum
+
+
+@contextmanager
+def _signals(stop: _Stop):
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    for s in old:
+        signal.signal(s, stop)
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+class _Progress:
+    """tqdm bar of simulated time with fish·steps/s; updated at most 5 times a second."""
+
+    def __init__(self, enabled: bool, total: float, start: float, n_fish: int):
+        self.bar = None
+        self.n_fish = n_fish
+        self.last = _time.monotonic()
+        self.t_last = start
+        self.steps_last = 0
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=round(total, 6), initial=round(start, 6), unit="s", unit_scale=False,
+                            desc="simulated", dynamic_ncols=True, leave=True,
+                            bar_format="{desc} {n:.3f}/{total:.3f} s |{bar}| {percentage:3.0f}% "
+                                       "[{elapsed}<{remaining}{postfix}]")
+
+    def update(self, t: float, steps: int, force: bool = False) -> None:
+        if self.bar is None:
+            return
+        now = _time.monotonic()
+        if not force and now - self.last < 0.2:
+            return
+        rate = (steps - self.steps_last) * self.n_fish / max(now - self.last, 1e-9)
+        self.bar.set_postfix_str(f"{rate:.3g} fish·steps/s", refresh=False)
+        self.bar.update(round(t - self.t_last, 6))
+        self.t_last, self.last, self.steps_last = t, now, steps
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _open_resume(path: Path):
+    from .io.reader import open_run
+
+    run = open_run(path)  # clear error for a foreign or broken file
+    n_frames = run.n_frames
+    slot = ckpt.latest_slot(run.f, max_frames=n_frames)
+    if slot is None:
+        run.close()
+        raise SchoolError(f"{path}: no checkpoint to resume from (allowed: a run file written by `school run`)")
+    g, meta = slot
+    try:
+        state = ckpt.read_slot(g)
+    except (OSError, KeyError) as exc:
+        run.close()
+        raise SchoolError(f"{path}: the checkpoint cannot be read ({exc}); the file is corrupt") from None
+    n_events = min(int(meta[3]), run.f["events/time"].shape[0])
+    return run, state, int(meta[1]), int(meta[2]), n_events
+
+
+def run(config: Scenario | str | Path | None, out: str | Path | None = None, resume: bool = False,
+        progress: bool = True, *, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None,
+        flush_seconds: float = 0.5, max_wall: float | None = None) -> RunSummary:
+    """Simulate a scenario and write its run file.
+
+    Parameters
+    ----------
+    config : Scenario, str, Path or None
+        A validated scenario or a TOML path (then ``overrides`` and ``seed`` apply).
+        Ignored when ``resume`` is true.
+    out : str or Path, optional
+        Run file; default ``runs/<config stem>.h5``. With ``resume``, the file to continue.
+    resume : bool
+        Continue ``out`` from its last checkpoint.
+    progress : bool
+        Show a tqdm bar on stderr.
+    overrides : list of str
+        ``--set`` items.
+    seed : int, optional
+        Replaces ``simulation.seed``.
+    flush_seconds : float
+        Longest wall time between flushes of the file, s.
+    max_wall : float, optional
+        Stop cleanly (as on SIGINT) after this many wall seconds.
+
+    Returns
+    -------
+    RunSummary
+
+    Raises
+    ------
+    SchoolError
+        Bad config or file. ``NonFiniteStateError`` (a SchoolError) after
+        closing the file when a fish's state becomes non-finite.
+    """
+    from .scenario import build
+
+    old = None
+    if resume:
+        if out is None:
+            raise SchoolError("--resume: give the run file to continue (allowed: school run --resume RUN.h5)")
+        out = Path(out)
+        old, state, frames0, step0, events0 = _open_resume(out)
+        cfg = old.config
+    else:
+        if isinstance(config, Scenario):
+            cfg = config
+            stem = "run"
+        elif config is None:
+            raise SchoolError("run: give a config file (allowed: school run CONFIG)")
+        else:
+            cfg = load_config(config, overrides, seed)
+            stem = Path(config).stem
+        if seed is not None and isinstance(config, Scenario):
+            data = cfg.model_dump(mode="json", exclude_none=True)
+            data["simulation"]["seed"] = seed
+            cfg = parse_config(data)
+        out = Path(out) if out is not None else Path("runs") / f"{stem}.h5"
+
+    scene = build(cfg)
+    if resume:
+        try:
+            scene.load_state(state)
+        except (KeyError, ValueError) as exc:
+            old.close()
+            raise SchoolError(f"{out}: the checkpoint does not match the config ({exc})") from None
+    sim, groups = scene.sim, scene.groups
+    metas = [species_meta(sp, g) for sp, g in zip(scene.species, groups)]
+    from .simulation import EVENT_NAMES
+
+    target = out.with_name(out.name + ".resume") if resume else out
+    rec = Recorder(target, cfg.to_toml(), cfg.simulation.seed, cfg.simulation.dt, metas, scene.state_dict(),
+                   event_names=EVENT_NAMES, flush_seconds=flush_seconds)
+    if resume:
+        try:
+            rec.copy_frames(old.f, frames0, events0)
+        finally:
+            old.close()
+        rec.f.flush()
+        os.replace(target, out)
+        rec.path = out
+    rec.start()
+    if not resume:
+        rec.record(0, 0.0, groups)
+    rec.checkpoint(scene.state_dict(), sim.step_index)
+
+    total = scene.total_steps
+    k_next = rec.n_frames
+    next_frame_step = scene.frame_step(k_next)
+    ck_every = max(1, int(round(cfg.simulation.checkpoint_interval / cfg.simulation.dt)))
+    next_ck = sim.step_index + ck_every
+    n_fish = sum(int(g.n) for g in groups)
+    stop = _Stop()
+    bar = _Progress(progress, total * cfg.simulation.dt, sim.time, n_fish)
+    wall0 = _time.monotonic()
+    steps0 = sim.step_index
+    reason = "completed"
+    try:
+        with _signals(stop):
+            while sim.step_index < total:
+                if stop.signal is not None:
+                    reason = f"interrupted by {signal.Signals(stop.signal).name}"
+                    break
+                if max_wall is not None and _time.monotonic() - wall0 > max_wall:
+                    reason = "stopped after max_wall"
+                    break
+                t0 = sim.time
+                bev = scene.pre_step()
+                sim.step()
+                for gi, g in enumerate(groups):
+                    ek = g.event_kind
+                    if ek.max() >= 0:
+                        idx = np.flatnonzero(ek >= 0)
+                        rec.add_events(t0, gi, idx, ek[idx], g.event_value[idx])
+                if bev:
+                    _behaviour_events(rec, bev, groups, t0)
+                if sim.step_index == next_frame_step:
+                    rec.record(sim.step_index, sim.time, groups)
+                    k_next += 1
+                    next_frame_step = scene.frame_step(k_next)
+                    if sim.step_index >= next_ck:
+                        rec.checkpoint(scene.state_dict(), sim.step_index)
+                        next_ck = sim.step_index + ck_every
+                else:
+                    rec.tick()
+                bar.update(sim.time, sim.step_index - steps0)
+    except NonFiniteStateError as exc:
+        bar.close()
+        rec.close(f"stopped: {exc}")
+        raise
+    except KeyboardInterrupt:
+        reason = "interrupted"
+    except BaseException:
+        bar.close()
+        rec.close("crashed")
+        raise
+    bar.update(sim.time, sim.step_index - steps0, force=True)
+    bar.close()
+    if reason != "completed":
+        rec.checkpoint(scene.state_dict(), sim.step_index)
+    counts = {}
+    n_ev = rec.events_total
+    rec.close(reason)
+    wall = _time.monotonic() - wall0
+    from .io.reader import open_run
+
+    with open_run(out) as r:
+        counts = r.event_counts()
+        frames = r.n_frames
+    del n_ev
+    return RunSummary(path=out, frames=frames, steps=sim.step_index, sim_time=sim.time, wall_time=wall,
+                      fish_steps_per_s=(sim.step_index - steps0) * n_fish / max(wall, 1e-9), events=counts,
+                      stop_reason=reason, completed=reason == "completed")
+
+
+def _behaviour_events(rec: Recorder, events, groups, t0: float) -> None:
+    """Record events returned by the behaviour engine: a dict of arrays or a list of tuples
+    (species index, fish, kind, value)."""
+    from .simulation import EVENT_NAMES
+
+    if isinstance(events, dict):
+        kind = events.get("kind", EVENT_NAMES.index("capture"))
+        rec.add_events(events.get("time", t0), events["species"], events["fish"], kind, events.get("value", 0.0))
+        return
+    for e in events:
+        sp, fish, kind, value = e
+        if isinstance(kind, str):
+            kind = EVENT_NAMES.index(kind)
+        if isinstance(sp, str):
+            sp = [g.name for g in groups].index(sp)
+        rec.add_events(t0, sp, fish, kind, value)
+
+
+__all__ = ["run", "RunSummary", "species_meta"]

@@ -1,0 +1,418 @@
+"""Build a simulation from a validated :class:`~school.config.Scenario`.
+
+* Initial layouts (line, grid, box, sphere, disc), headings (a vector or
+  random), length jitter and tail-beat phases, all drawn whole-array from the
+  one seeded :class:`numpy.random.Generator` in a fixed order.
+* The ``[[script]]`` engine: timed commands for chosen fish.
+
+Random draws, per species in file order: lengths (N), positions (layout
+dependent), headings (2N, only for ``"random"``), phases (N). The same
+config and seed therefore give the same scene on every machine.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .commands import RAPID_START, STEADY, TURN
+from .config import Scenario, ScriptEntry, Species, abreast_width, min_separation
+from .errors import SchoolError
+
+# ---------------------------------------------------------------- layouts
+
+
+def _cells_box(size: np.ndarray, d: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cell centres (M,3) of a box of ``size`` (3,) split into cells of at least ``d``; and cell sizes (3,)."""
+    n = np.maximum(1, np.floor(size / d + 1e-9).astype(np.int64))
+    c = np.where(n > 1, size / n, size)
+    axes = [(np.arange(k) + 0.5) * ck - 0.5 * s for k, ck, s in zip(n, c, size)]
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    return g, np.where(n > 1, c, size)
+
+
+def _cells(sp: Species) -> tuple[np.ndarray, np.ndarray, float]:
+    """Candidate cells of a 3-D layout: centres (M,3) relative to ``center``, cell sizes (3,), separation d (m)."""
+    ini = sp.initial
+    d = min_separation(sp)
+    if ini.layout == "box":
+        g, c = _cells_box(np.asarray(ini.size, float), d)
+        return g, c, d
+    r = ini.radius
+    if ini.layout == "sphere":
+        g, c = _cells_box(np.full(3, 2.0 * r), d)
+        keep = np.einsum("ij,ij->i", g, g) <= r * r * (1 + 1e-12)
+    else:  # disc, horizontal
+        g, c = _cells_box(np.array([2.0 * r, 2.0 * r, 0.0]), d)
+        keep = np.einsum("ij,ij->i", g[:, :2], g[:, :2]) <= r * r * (1 + 1e-12)
+    return g[keep], c, d
+
+
+def _grid_points(sp: Species) -> np.ndarray:
+    """Lattice points (M,3) of ``spacing`` inside ``size``, centred, nearest the centre first."""
+    ini = sp.initial
+    size = np.asarray(ini.size, float)
+    n = np.floor(size / ini.spacing + 1e-9).astype(np.int64) + 1
+    axes = [(np.arange(k) - 0.5 * (k - 1)) * ini.spacing for k in n]
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    order = np.argsort(np.einsum("ij,ij->i", g, g), kind="stable")
+    return g[order]
+
+
+def layout_capacity(sp: Species) -> tuple[int, float, str]:
+    """How many fish the layout holds without overlap.
+
+    Returns
+    -------
+    capacity : int
+        Largest count (``2**62`` for a line, which grows with the count).
+    need : float
+        Smallest ``spacing`` (m) for line and grid, the separation (m) otherwise.
+    what : str
+        How the separation was chosen, for messages.
+    """
+    ini = sp.initial
+    rnd = ini.heading == "random"
+    what = "facing random directions" if rnd else "side by side"
+    if ini.layout == "line":
+        return 2**62, (min_separation(sp) if rnd else abreast_width(sp)), what
+    what = "facing random directions" if rnd else "one body length apart"
+    if ini.layout == "grid":
+        size = np.asarray(ini.size, float)
+        n = np.floor(size / ini.spacing + 1e-9).astype(np.int64) + 1
+        return int(np.prod(n)), min_separation(sp), what
+    g, _, d = _cells(sp)
+    return int(g.shape[0]), d, what
+
+
+def layout_positions(sp: Species, rng: np.random.Generator) -> np.ndarray:
+    """Initial centres of mass (N,3), m, of one species.
+
+    line: abreast, ``spacing`` apart, perpendicular to the heading in the
+    horizontal plane (along y for random headings). grid: the ``spacing``
+    lattice inside ``size`` (world axes), filled from the centre outward.
+    box, sphere, disc: a random choice of distinct cells of at least the
+    separation :func:`~school.config.min_separation`, each fish jittered
+    inside its cell so that no two come closer than the separation.
+    """
+    ini = sp.initial
+    N = sp.count
+    center = np.asarray(ini.center, float)
+    if N == 0:
+        return np.zeros((0, 3))
+    if N == 1:
+        return center[None, :].copy()
+    if ini.layout == "line":
+        if ini.heading == "random":
+            lat = np.array([0.0, 1.0, 0.0])
+        else:
+            h = np.asarray(ini.heading, float)
+            lat = np.array([-h[1], h[0], 0.0])
+            nl = np.linalg.norm(lat)
+            lat = lat / nl if nl > 1e-12 else np.array([0.0, 1.0, 0.0])
+        off = (np.arange(N) - 0.5 * (N - 1)) * ini.spacing
+        return center + off[:, None] * lat[None, :]
+    if ini.layout == "grid":
+        g = _grid_points(sp)
+        if g.shape[0] < N:
+            raise SchoolError(f"species {sp.name!r}: the grid holds {g.shape[0]} fish, not {N}")
+        return center + g[:N]
+    g, c, d = _cells(sp)
+    if g.shape[0] < N:
+        raise SchoolError(f"species {sp.name!r}: the {ini.layout} holds {g.shape[0]} fish, not {N}")
+    pick = rng.choice(g.shape[0], size=N, replace=False)
+    single = np.array([_axis_single(sp, a) for a in range(3)])
+    half = np.where(single, 0.5 * c, np.maximum(0.5 * (c - d), 0.0))
+    if ini.layout == "disc":
+        half[2] = 0.0
+    jitter = rng.uniform(-1.0, 1.0, size=(N, 3)) * half
+    return center + g[pick] + jitter
+
+
+def _axis_single(sp: Species, axis: int) -> bool:
+    """True if the 3-D layout has one cell along ``axis`` (fish never neighbour along it)."""
+    ini = sp.initial
+    d = min_separation(sp)
+    extent = ini.size[axis] if ini.layout == "box" else (0.0 if (ini.layout == "disc" and axis == 2) else 2 * ini.radius)
+    return math.floor(extent / d + 1e-9) <= 1
+
+
+def initial_headings(sp: Species, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Yaw and pitch (N,), rad.
+
+    A vector heading gives every fish the same yaw and pitch. ``"random"``
+    draws yaw uniform in [−π, π) and directions uniform over the sphere band
+    |pitch| ≤ ``climb.max_pitch`` (the whole sphere for point agents).
+    """
+    N = sp.count
+    h = sp.initial.heading
+    if h == "random":
+        pmax = math.radians(sp.climb.max_pitch) if sp.body == "swimmer" else 0.5 * math.pi
+        u = rng.uniform(-1.0, 1.0, size=(2, N))
+        yaw = math.pi * u[0]
+        pitch = np.arcsin(u[1] * math.sin(pmax))
+        return yaw, pitch
+    v = np.asarray(h, float)
+    return (np.full(N, math.atan2(v[1], v[0])), np.full(N, math.atan2(v[2], math.hypot(v[0], v[1]))))
+
+
+def initial_lengths(sp: Species, rng: np.random.Generator) -> np.ndarray:
+    """Body lengths (N,), m: uniform in ``length·(1 ± length_jitter)``."""
+    u = rng.uniform(-1.0, 1.0, size=sp.count)
+    return sp.length * (1.0 + sp.length_jitter * u)
+
+
+# ---------------------------------------------------------------- script engine
+
+
+class ScriptEngine:
+    """Timed commands of ``[[script]]`` applied to the groups' command arrays.
+
+    An entry at time t fires before the first step that starts at or after t
+    (step index ``ceil(t/dt)``). Entries fire in time order, ties in file
+    order. ``turn`` and ``rapid_start`` are one-shot: the mode is set for one
+    step, then returned to steady; speed, frequency and climb persist.
+
+    Parameters
+    ----------
+    entries : list of ScriptEntry
+    groups : dict
+        Species name → group (with ``commands``, ``yaw``, ``n``).
+    dt : float
+        Physics step, s.
+    """
+
+    def __init__(self, entries: list[ScriptEntry], groups: dict[str, Any], dt: float):
+        order = sorted(range(len(entries)), key=lambda i: (entries[i].time, i))
+        self.entries = [entries[i] for i in order if entries[i].species in groups]
+        self.fire_step = np.array([math.ceil(e.time / dt - 1e-9) for e in self.entries], np.int64)
+        self.groups = groups
+        self.next = 0
+        self.oneshot = {name: np.zeros(g.n, bool) for name, g in groups.items()}
+        self._pending = False
+        self._index = [slice(None) if e.fish == "all" else np.asarray(e.fish, np.int64) for e in self.entries]
+
+    def reset_oneshots(self) -> None:
+        """Return last step's one-shot fish to steady swimming."""
+        if not self._pending:
+            return
+        for name, mask in self.oneshot.items():
+            if mask.any():
+                m = self.groups[name].commands.mode
+                m[mask & ((m == TURN) | (m == RAPID_START))] = STEADY
+                mask[:] = False
+        self._pending = False
+
+    def fire(self, step_index: int) -> int:
+        """Apply every entry due at ``step_index``; returns how many fired."""
+        fired = 0
+        while self.next < len(self.entries) and self.fire_step[self.next] <= step_index:
+            self._apply(self.entries[self.next], self._index[self.next])
+            self.next += 1
+            fired += 1
+        return fired
+
+    def apply(self, step_index: int) -> None:
+        """Reset one-shots, then fire the entries due (use when no behaviour runs in between)."""
+        self.reset_oneshots()
+        self.fire(step_index)
+
+    def _apply(self, e: ScriptEntry, idx) -> None:
+        g = self.groups[e.species]
+        c = g.commands
+        if e.frequency is not None:
+            c.frequency[idx] = e.frequency
+            c.speed[idx] = np.nan
+        if e.speed is not None:
+            c.speed[idx] = e.speed
+        if e.strength is not None:
+            c.strength[idx] = e.strength
+        if e.command == "steady":
+            c.mode[idx] = STEADY
+        elif e.command == "turn":
+            c.mode[idx] = TURN
+            c.turn[idx] = math.radians(e.angle)
+            self.oneshot[e.species][idx] = True
+            self._pending = True
+        elif e.command == "rapid_start":
+            c.mode[idx] = RAPID_START
+            c.escape[idx] = np.asarray(g.yaw)[idx] + math.radians(e.angle)
+            self.oneshot[e.species][idx] = True
+            self._pending = True
+        elif e.command == "climb":
+            c.climb[idx] = math.radians(e.angle)
+
+    # -- checkpoint ------------------------------------------------------
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Everything needed to resume: next entry, one-shot masks and the command arrays."""
+        d = {"next": np.array(self.next, np.int64), "pending": np.array(self._pending)}
+        for name, g in self.groups.items():
+            d[f"{name}/oneshot"] = self.oneshot[name].copy()
+            for k, v in g.commands.arrays().items():
+                d[f"{name}/commands/{k}"] = np.array(v, copy=True)
+        return d
+
+    def load_state(self, d: dict[str, np.ndarray]) -> None:
+        self.next = int(d["next"])
+        self._pending = bool(d["pending"])
+        for name, g in self.groups.items():
+            self.oneshot[name][...] = d[f"{name}/oneshot"]
+            for k, v in g.commands.arrays().items():
+                v[...] = d[f"{name}/commands/{k}"]
+
+
+# ---------------------------------------------------------------- the scene
+
+
+@dataclass
+class Scene:
+    """A built scenario: the simulation, its groups and the engines that drive them.
+
+    Attributes
+    ----------
+    config : Scenario
+    sim : school.simulation.Simulation
+    groups : list
+        One group per species with ``count > 0``, in file order.
+    species : list of Species
+        The config of each group, aligned with ``groups``.
+    rng : numpy.random.Generator
+        The one generator of the run (seeded with ``simulation.seed``).
+    script : ScriptEngine
+    behaviour : object or None
+        The behaviour engine (``behaviours.engine.Behaviour``) when the model is not ``"none"``.
+    """
+
+    config: Scenario
+    sim: Any
+    groups: list
+    species: list
+    rng: np.random.Generator
+    script: ScriptEngine
+    behaviour: Any = None
+    steps_per_frame: float = field(init=False)
+    total_steps: int = field(init=False)
+
+    def __post_init__(self):
+        s = self.config.simulation
+        self.steps_per_frame = 1.0 / (s.frame_rate * s.dt)
+        self.total_steps = int(round(s.duration / s.dt))
+
+    def frame_step(self, k: int) -> int:
+        """Step index of frame ``k`` (frame 0 is the initial state, step 0)."""
+        return int(math.floor(k * self.steps_per_frame + 0.5))
+
+    @property
+    def n_frames(self) -> int:
+        """Frames of a complete run."""
+        k = int(self.total_steps / self.steps_per_frame) + 2
+        while self.frame_step(k) > self.total_steps:
+            k -= 1
+        return k + 1
+
+    def pre_step(self) -> list:
+        """Commands for the coming step: one-shot reset, behaviour, script. Returns behaviour events."""
+        self.script.reset_oneshots()
+        events = []
+        if self.behaviour is not None:
+            out = self.behaviour.update(self.groups, self.sim.time, self.rng)
+            if out:
+                events = out
+        self.script.fire(self.sim.step_index)
+        return events
+
+    # -- checkpoint ------------------------------------------------------
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Full double-precision state: simulation, script, behaviour and RNG."""
+        from .io.checkpoint import rng_state
+
+        d = {f"sim/{k}": np.asarray(v) for k, v in self.sim.state_dict().items()}
+        d.update({f"script/{k}": v for k, v in self.script.state_dict().items()})
+        if self.behaviour is not None and hasattr(self.behaviour, "state_dict"):
+            d.update({f"behaviour/{k}": np.asarray(v) for k, v in self.behaviour.state_dict().items()})
+        d["rng"] = rng_state(self.rng)
+        return d
+
+    def load_state(self, d: dict[str, np.ndarray]) -> None:
+        from .io.checkpoint import set_rng_state
+
+        self.sim.load_state({k[4:]: v for k, v in d.items() if k.startswith("sim/")})
+        self.script.load_state({k[7:]: v for k, v in d.items() if k.startswith("script/")})
+        if self.behaviour is not None and hasattr(self.behaviour, "load_state"):
+            self.behaviour.load_state({k[10:]: v for k, v in d.items() if k.startswith("behaviour/")})
+        set_rng_state(self.rng, d["rng"])
+
+
+def build(config: Scenario) -> Scene:
+    """Build the :class:`Scene` of a validated scenario.
+
+    Parameters
+    ----------
+    config : Scenario
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    SchoolError
+        If a setting cannot be built (for example an unstable dt).
+    """
+    from .simulation import Simulation
+
+    rng = np.random.default_rng(config.simulation.seed)
+    sim = Simulation(dt=config.simulation.dt, water_density=config.world.water_density)
+    groups, species = [], []
+    for sp in config.species:
+        if sp.count == 0:
+            continue
+        lengths = initial_lengths(sp, rng)
+        pos = layout_positions(sp, rng)
+        yaw, pitch = initial_headings(sp, rng)
+        phase = rng.uniform(0.0, 2.0 * math.pi, size=sp.count)
+        speed = np.full(sp.count, sp.initial.speed)
+        if sp.body == "point":
+            g = _add_points(sim, sp, pos, yaw, pitch, speed, lengths)
+        else:
+            g = sim.add_group(sp.name, sp.body_model(), sp.count, position=pos, yaw=yaw, pitch=pitch,
+                              speed=speed, length=lengths, phase=phase, role=sp.role)
+            g.commands.frequency[:] = sp.gait.frequency
+        groups.append(g)
+        species.append(sp)
+    script = ScriptEngine(config.script, {g.name: g for g in groups}, config.simulation.dt)
+    behaviour = None
+    if getattr(config.behaviour, "model", "none") != "none":
+        behaviour = _make_behaviour(config, groups)
+    return Scene(config=config, sim=sim, groups=groups, species=species, rng=rng, script=script,
+                 behaviour=behaviour)
+
+
+def _add_points(sim, sp: Species, pos, yaw, pitch, speed, lengths):
+    try:
+        from . import points  # noqa: F401
+    except ImportError:
+        raise SchoolError(f"species {sp.name!r}: body = \"point\" needs school.points, which is not installed yet") from None
+    if not hasattr(sim, "add_points"):
+        raise SchoolError(f"species {sp.name!r}: this Simulation cannot hold point agents yet")
+    return sim.add_points(sp.name, sp.body_model(), sp.count, position=pos, yaw=yaw, pitch=pitch,
+                          speed=speed if sp.speed is None else np.full(sp.count, sp.speed), length=lengths,
+                          role=sp.role)
+
+
+def _make_behaviour(config: Scenario, groups):
+    try:
+        from behaviours.engine import Behaviour
+    except ImportError:
+        raise SchoolError(
+            f"behaviour.model: {config.behaviour.model!r} needs behaviours.engine, which is not installed yet "
+            "(allowed: none)"
+        ) from None
+    return Behaviour(config.behaviour, groups=groups, species=config.species, world=config.world)
+
+
+__all__ = ["build", "Scene", "ScriptEngine", "layout_positions", "layout_capacity", "initial_headings",
+           "initial_lengths"]

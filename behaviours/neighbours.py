@@ -197,7 +197,7 @@ def neighbours(
     --------
     >>> p = np.array([[0.0, 0, 0], [0.5, 0, 0], [3.0, 0, 0]])
     >>> nl = neighbours(p, 1.0)
-    >>> nl.count.tolist(), nl.index[0, 0]
+    >>> nl.count.tolist(), int(nl.index[0, 0])
     ([1, 1, 0], 1)
     """
     qry = np.ascontiguousarray(position, dtype=np.float64).reshape(-1, 3)

@@ -1,0 +1,144 @@
+"""Arbiter: desired velocity per fish → one row of :class:`school.commands.Commands`.
+
+Whole-array numpy, per group:
+
+* heading error e = wrap(yaw(desired) − yaw), climb = pitch(desired) (capped);
+* |e| < ``turn_threshold`` → ``STEADY`` at the target speed with a gentle
+  curvature ``bias = clip(bias_gain·e, ±max_bias)`` (1/L);
+* otherwise → ``TURN`` by ``turn = e`` with strength ``|e|/strength_angle``
+  (≥ ``min_strength``), and a full bias toward the turn for when it ends;
+* a predator closer (as perceived) than ``startle`` BL, outside the fish's
+  refractory period → ``RAPID_START`` to the absolute yaw ``escape``, at an
+  angle of ``escape_angle`` (90°–180°) from the threat, on the side away from
+  it, in ``escape_away`` of the escapes; the rest at 30°–90° (biology.md:
+  Domenici et al. 2011, "mostly 90°–180° from the stimulus").
+
+Per-fish variation (speed and gait jitter, tail-beat phase) lives in
+:class:`ArbiterState`, drawn once from the run's Generator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from school.commands import RAPID_START, STEADY, TURN, Commands
+
+__all__ = ["ArbiterState", "arbitrate", "escape_yaw", "wrap"]
+
+
+def wrap(a: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [−π, π)."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass
+class ArbiterState:
+    """Per-fish arbiter state of one group, shapes (N,).
+
+    last_escape : s, time of the last rapid start (−inf: never).
+    speed_factor : preferred-speed multiplier (1 + jitter).
+    gait_factor : tail-beat frequency multiplier (1 + jitter).
+    phase : rad, tail-beat phase offset for the body layer.
+    """
+
+    last_escape: np.ndarray
+    speed_factor: np.ndarray
+    gait_factor: np.ndarray
+    phase: np.ndarray
+
+    @classmethod
+    def draw(cls, n: int, cfg, rng: np.random.Generator) -> "ArbiterState":
+        """Seeded per-fish jitter; ``cfg`` is an ArbiterConfig."""
+        sf = np.clip(1.0 + cfg.speed_jitter * rng.standard_normal(n), 0.5, 1.5)
+        gf = np.clip(1.0 + cfg.gait_jitter * rng.standard_normal(n), 0.5, 1.5)
+        return cls(np.full(n, -np.inf), sf, gf, rng.uniform(0.0, 2.0 * np.pi, n))
+
+
+def escape_yaw(yaw: np.ndarray, threat_yaw: np.ndarray, u_angle: np.ndarray, u_away: np.ndarray, cfg) -> np.ndarray:
+    """Absolute escape yaw (N,) rad, away from a threat at ``threat_yaw``.
+
+    The escape makes an angle a with the threat direction, a uniform in
+    ``cfg.escape_angle`` when ``u_away < cfg.escape_away``, else in 30°–90°;
+    it turns to the side opposite the threat relative to the heading.
+    u_angle, u_away : (N,) uniforms on [0, 1) drawn by the caller.
+    """
+    lo, hi = np.radians(cfg.escape_angle)
+    a = np.where(u_away < cfg.escape_away, lo + (hi - lo) * u_angle, np.radians(30.0) + np.radians(60.0) * u_angle)
+    bearing = wrap(threat_yaw - yaw)  # > 0: threat on the left
+    side = np.where(bearing >= 0.0, -1.0, 1.0)
+    return wrap(threat_yaw + side * a)
+
+
+def arbitrate(
+    commands: Commands,
+    rows: np.ndarray,
+    yaw: np.ndarray,
+    desired: np.ndarray,
+    length: np.ndarray,
+    cfg,
+    state: ArbiterState,
+    time: float,
+    threat_dist: np.ndarray | None = None,
+    threat_yaw: np.ndarray | None = None,
+    uniforms: np.ndarray | None = None,
+    base_frequency: np.ndarray | None = None,
+    speed_range: tuple | None = None,
+    can_startle: bool = True,
+) -> np.ndarray:
+    """Write commands for the fish ``rows`` of a group; return who rapid-starts.
+
+    Parameters
+    ----------
+    commands : Commands of the whole group (written at ``rows``).
+    rows : (K,) int, the fish concerned (alive ones).
+    yaw : (K,) rad, current yaw.   desired : (K, 3) m/s desired velocity.
+    length : (K,) m.   cfg : ArbiterConfig.   state : ArbiterState of the group (N,).
+    time : s.
+    threat_dist : (K,) m, perceived distance of the nearest predator (inf: none).
+    threat_yaw : (K,) rad, yaw of the direction to it.
+    uniforms : (K, 2) uniforms on [0, 1) for the escape spread.
+    base_frequency : (K,) Hz, un-jittered tail-beat frequency.
+    speed_range : ((K,), (K,)) m/s, bounds of the target speed
+        (default ``cfg.min_speed``–``cfg.max_speed`` BL/s).
+    can_startle : predators pass False.
+
+    Returns
+    -------
+    (K,) bool, fish given ``RAPID_START`` now.
+    """
+    dx, dy, dz = desired[:, 0], desired[:, 1], desired[:, 2]
+    horiz = np.hypot(dx, dy)
+    err = np.where(horiz > 0.0, wrap(np.arctan2(dy, dx) - yaw), 0.0)
+    mc = np.radians(cfg.max_climb)
+    climb = np.clip(np.arctan2(dz, horiz), -mc, mc)
+    lo, hi = (cfg.min_speed * length, cfg.max_speed * length) if speed_range is None else speed_range
+    speed = np.clip(np.sqrt(dx * dx + dy * dy + dz * dz), lo, hi)
+    big = np.abs(err) >= np.radians(cfg.turn_threshold)
+    big &= err != 0.0
+    mode = np.where(big, TURN, STEADY).astype(np.int8)
+    bias = np.where(big, np.sign(err) * cfg.max_bias, np.clip(cfg.bias_gain * err, -cfg.max_bias, cfg.max_bias))
+    strength = np.where(big, np.clip(np.abs(err) / np.radians(cfg.strength_angle), cfg.min_strength, 1.0), 1.0)
+    escape = commands.escape[rows].copy()
+
+    rapid = np.zeros(rows.shape[0], bool)
+    if can_startle and threat_dist is not None:
+        rapid = (threat_dist < cfg.startle * length) & (time - state.last_escape[rows] >= cfg.refractory)
+        if rapid.any():
+            u = uniforms[rapid]
+            escape[rapid] = escape_yaw(yaw[rapid], threat_yaw[rapid], u[:, 0], u[:, 1], cfg)
+            mode[rapid] = RAPID_START
+            strength[rapid] = 1.0
+            state.last_escape[rows[rapid]] = time
+
+    commands.mode[rows] = mode
+    commands.speed[rows] = speed
+    commands.turn[rows] = err
+    commands.climb[rows] = climb
+    commands.bias[rows] = bias
+    commands.strength[rows] = strength
+    commands.escape[rows] = escape
+    if base_frequency is not None:
+        commands.frequency[rows] = base_frequency * state.gait_factor[rows]
+    return rapid

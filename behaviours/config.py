@@ -1,0 +1,285 @@
+"""The ``[behaviour]`` table of a scenario, as validated pydantic models.
+
+Lengths are in body lengths (BL) of the fish that applies the rule, speeds
+in BL/s, angles in degrees, times in seconds, unless a name or description
+says otherwise. World geometry (``[behaviour.world]``) is in metres.
+
+A species may carry its own ``behaviour`` sub-table (:class:`SpeciesBehaviour`)
+with the keys ``model``, ``reynolds``, ``couzin``, ``arbiter``, ``predator``;
+the keys it sets override the global ones, key by key
+(:meth:`BehaviourConfig.for_species`).
+
+Example
+-------
+>>> cfg = BehaviourConfig.model_validate({"model": "couzin", "couzin": {"orientation_width": 2}})
+>>> cfg.couzin.repulsion, cfg.couzin.field_of_view
+(1.0, 270.0)
+>>> own = SpeciesBehaviour.model_validate({"couzin": {"noise": 0.1}})
+>>> cfg.for_species(own).couzin.noise, cfg.for_species(own).couzin.orientation_width
+(0.1, 2.0)
+"""
+
+from __future__ import annotations
+
+from typing import Literal, Optional
+
+from pydantic import ConfigDict, Field, model_validator
+
+from school.species import Strict
+
+__all__ = [
+    "BehaviourConfig", "SpeciesBehaviour", "PointAgent", "World", "Sphere", "Box",
+    "ReynoldsConfig", "CouzinConfig", "ArbiterConfig", "PredatorConfig", "NeighbourConfig",
+]
+
+Vec3 = tuple[float, float, float]
+
+
+class _Table(Strict):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+# --------------------------------------------------------------------------- world
+
+class Sphere(_Table):
+    """A spherical obstacle, avoided by look-ahead."""
+
+    centre: Vec3 = Field(description="m")
+    radius: float = Field(gt=0.0, description="m")
+
+
+class Box(_Table):
+    """An axis-aligned box, m: ``min`` and ``max`` corners."""
+
+    min: Vec3
+    max: Vec3
+
+    @model_validator(mode="after")
+    def _order(self) -> "Box":
+        if any(a >= b for a, b in zip(self.min, self.max)):
+            raise ValueError("box: every min must be below its max")
+        return self
+
+
+class World(_Table):
+    """Scene geometry the rules see.
+
+    ``bounds``: soft world bounds (the containment rule pulls fish back in).
+    ``walls``: hard walls of a tank, avoided by look-ahead (obstacles rule).
+    ``spheres``: spherical obstacles (obstacles rule).
+    """
+
+    bounds: Optional[Box] = None
+    walls: Optional[Box] = None
+    spheres: list[Sphere] = Field(default_factory=list)
+
+
+# --------------------------------------------------------------------------- rules
+
+class Separation(_Table):
+    """Steer away from neighbours closer than ``radius`` (linear falloff)."""
+
+    weight: float = Field(2.0, ge=0.0)
+    radius: float = Field(1.0, gt=0.0, description="BL")
+
+
+class Alignment(_Table):
+    """Match the mean velocity of neighbours within ``radius``."""
+
+    weight: float = Field(1.0, ge=0.0)
+    radius: float = Field(2.5, gt=0.0, description="BL")
+
+
+class Cohesion(_Table):
+    """Steer toward the centroid of neighbours within ``radius``."""
+
+    weight: float = Field(0.8, ge=0.0)
+    radius: float = Field(5.0, gt=0.0, description="BL")
+
+
+class Flee(_Table):
+    """Steer away from predators within ``radius``; stronger when close and approaching."""
+
+    weight: float = Field(4.0, ge=0.0)
+    radius: float = Field(8.0, gt=0.0, description="BL, detection radius")
+    approach_gain: float = Field(1.0, ge=0.0, description="extra strength per cruise speed of closing speed")
+    rear_detection: float = Field(0.5, gt=0.0, le=1.0, description="share of the radius for a predator in the blind sector")
+
+
+class Obstacles(_Table):
+    """Look-ahead avoidance of ``world.spheres`` and ``world.walls``."""
+
+    weight: float = Field(5.0, ge=0.0)
+    lookahead: float = Field(1.5, gt=0.0, description="s of travel at cruise speed (plus one BL)")
+    margin: float = Field(1.0, ge=0.0, description="BL of clearance kept from surfaces")
+
+
+class Containment(_Table):
+    """Soft pull back inside ``world.bounds``, growing over ``margin`` inside the edge."""
+
+    weight: float = Field(3.0, ge=0.0)
+    margin: float = Field(3.0, gt=0.0, description="BL")
+
+
+class Goal(_Table):
+    """Follow ``waypoints`` (m) in order; each fish moves on once it is within
+    ``arrive`` m of its waypoint or has passed it."""
+
+    weight: float = Field(0.6, ge=0.0)
+    waypoints: list[Vec3] = Field(default_factory=list, description="m")
+    loop: bool = True
+    arrive: float = Field(1.0, gt=0.0, description="m")
+
+
+class Wander(_Table):
+    """Smooth random steering: an Ornstein–Uhlenbeck vector of correlation ``time``."""
+
+    weight: float = Field(0.3, ge=0.0)
+    time: float = Field(2.0, gt=0.0, description="s")
+    vertical: float = Field(0.3, ge=0.0, le=1.0, description="share of the noise in z")
+
+
+class Cruise(_Table):
+    """Pull the speed toward the fish's preferred cruising speed (``arbiter.speed``)."""
+
+    weight: float = Field(1.0, ge=0.0)
+
+
+class ReynoldsConfig(_Table):
+    """Reynolds 1987 rule set: prioritised sum, budget ``max_steer`` cruise speeds.
+
+    Priority (registry order): obstacles, containment, flee, separation >
+    alignment, cruise > cohesion, goal, wander.
+    """
+
+    field_of_view: float = Field(300.0, gt=0.0, le=360.0, description="deg")
+    k_nearest: Optional[int] = Field(None, ge=1, le=256, description="topological limit on neighbours")
+    max_steer: float = Field(2.0, gt=0.0, description="steering budget, in cruise speeds")
+    separation: Separation = Field(default_factory=Separation)
+    alignment: Alignment = Field(default_factory=Alignment)
+    cohesion: Cohesion = Field(default_factory=Cohesion)
+    flee: Flee = Field(default_factory=Flee)
+    obstacles: Obstacles = Field(default_factory=Obstacles)
+    containment: Containment = Field(default_factory=Containment)
+    goal: Goal = Field(default_factory=Goal)
+    wander: Wander = Field(default_factory=Wander)
+    cruise: Cruise = Field(default_factory=Cruise)
+
+
+class CouzinConfig(_Table):
+    """Couzin et al. 2002 zonal model (contract keys). Lengths in BL.
+
+    Defaults are the paper's parameters (r_r = 1, α = 270°, θ = 40°/s,
+    σ = 0.05 rad) with Δr_o and Δr_a in the polarized range.
+    """
+
+    repulsion: float = Field(1.0, gt=0.0, description="r_r, BL")
+    orientation_width: float = Field(10.0, ge=0.0, description="Δr_o, BL")
+    attraction_width: float = Field(14.0, ge=0.0, description="Δr_a, BL")
+    field_of_view: float = Field(270.0, gt=0.0, le=360.0, description="α, deg")
+    turn_rate: float = Field(40.0, gt=0.0, description="θ, deg/s")
+    noise: float = Field(0.05, ge=0.0, description="σ, rad")
+
+
+class ArbiterConfig(_Table):
+    """Desired velocity → body command (steady / turn / rapid start)."""
+
+    speed: float = Field(2.0, gt=0.0, description="preferred cruising speed, BL/s (swimmers)")
+    min_speed: float = Field(0.5, ge=0.0, description="BL/s")
+    max_speed: float = Field(4.0, gt=0.0, description="BL/s, outside rapid starts")
+    turn_threshold: float = Field(30.0, ge=0.0, le=180.0, description="deg of heading error above which a TURN is requested")
+    bias_gain: float = Field(1.0, ge=0.0, description="steady curvature bias per rad of heading error, 1/L")
+    max_bias: float = Field(0.8, ge=0.0, description="1/L")
+    strength_angle: float = Field(90.0, gt=0.0, le=180.0, description="deg of heading error giving a full-strength turn")
+    min_strength: float = Field(0.3, ge=0.0, le=1.0)
+    max_climb: float = Field(30.0, ge=0.0, le=89.0, description="deg")
+    startle: float = Field(3.0, ge=0.0, description="BL: a predator closer than this (perceived) triggers a rapid start")
+    refractory: float = Field(1.5, ge=0.0, description="s between two rapid starts of one fish")
+    escape_angle: tuple[float, float] = Field((90.0, 180.0), description="deg from the threat, range of escapes away")
+    escape_away: float = Field(0.85, ge=0.0, le=1.0, description="share of escapes inside escape_angle (others 30°–90°)")
+    speed_jitter: float = Field(0.05, ge=0.0, le=0.5, description="relative sd of each fish's preferred speed")
+    gait_jitter: float = Field(0.05, ge=0.0, le=0.5, description="relative sd of each fish's tail-beat frequency")
+
+    @model_validator(mode="after")
+    def _ranges(self) -> "ArbiterConfig":
+        lo, hi = self.escape_angle
+        if not 0.0 <= lo <= hi <= 180.0:
+            raise ValueError("arbiter.escape_angle must be [lo, hi] with 0 <= lo <= hi <= 180")
+        if self.min_speed > self.max_speed:
+            raise ValueError("arbiter.min_speed must not exceed max_speed")
+        return self
+
+
+class PredatorConfig(_Table):
+    """Pursuit by ``role = "predator"`` species. Lengths in predator BL."""
+
+    target: Literal["nearest", "isolated", "centre"] = "nearest"
+    detection: float = Field(20.0, gt=0.0, description="BL: prey farther than this are not chosen (centre: all)")
+    cruise: float = Field(1.0, gt=0.0, description="BL/s between attacks")
+    sprint_speed: float = Field(4.0, gt=0.0, description="BL/s")
+    sprint_distance: float = Field(4.0, ge=0.0, description="BL from the target at which the sprint starts")
+    sprint_time: float = Field(1.5, gt=0.0, description="s")
+    rest_time: float = Field(3.0, ge=0.0, description="s of straight cruising after a sprint (a pass)")
+    capture_radius: float = Field(0.25, ge=0.0, description="BL from the snout")
+    handling_time: float = Field(1.0, ge=0.0, description="s after a capture before the next")
+    start: float = Field(0.0, ge=0.0, description="s: hunting starts")
+    stop: Optional[float] = Field(None, ge=0.0, description="s: hunting stops (the predator cruises on)")
+
+
+class NeighbourConfig(_Table):
+    k_max: int = Field(32, ge=1, le=4096, description="initial neighbour buffer per fish (grows on overflow)")
+
+
+# --------------------------------------------------------------------------- top level
+
+Model = Literal["none", "reynolds", "couzin"]
+
+
+class SpeciesBehaviour(_Table):
+    """Per-species ``behaviour`` sub-table: the keys set here override the global table."""
+
+    model: Optional[Model] = None
+    reynolds: Optional[ReynoldsConfig] = None
+    couzin: Optional[CouzinConfig] = None
+    arbiter: Optional[ArbiterConfig] = None
+    predator: Optional[PredatorConfig] = None
+
+
+class PointAgent(_Table):
+    """Species keys of ``body = "point"``: constant-speed agents with a turning-rate limit."""
+
+    speed: float = Field(0.6, gt=0.0, description="m/s")
+    turn_rate: float = Field(180.0, gt=0.0, description="deg/s")
+    segments: int = Field(8, ge=1, le=200, description="backbone segments drawn")
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+class BehaviourConfig(_Table):
+    """The ``[behaviour]`` table.
+
+    ``model``: ``"none"`` leaves commands alone, ``"reynolds"`` or ``"couzin"``.
+    ``rate``: Hz at which behaviour updates (≤ physics rate; a reaction time).
+    """
+
+    model: Model = "none"
+    rate: float = Field(10.0, gt=0.0, le=10000.0, description="Hz")
+    world: World = Field(default_factory=World)
+    neighbours: NeighbourConfig = Field(default_factory=NeighbourConfig)
+    reynolds: ReynoldsConfig = Field(default_factory=ReynoldsConfig)
+    couzin: CouzinConfig = Field(default_factory=CouzinConfig)
+    arbiter: ArbiterConfig = Field(default_factory=ArbiterConfig)
+    predator: PredatorConfig = Field(default_factory=PredatorConfig)
+
+    def for_species(self, own: "SpeciesBehaviour | dict | None") -> "BehaviourConfig":
+        """This table with a species' own ``behaviour`` keys laid over it."""
+        if own is None:
+            return self
+        if isinstance(own, dict):
+            own = SpeciesBehaviour.model_validate(own)
+        return BehaviourConfig.model_validate(_merge(self.model_dump(), own.model_dump(exclude_unset=True)))

@@ -1,0 +1,358 @@
+"""The behaviour engine: groups' state in, commands (and captures) out.
+
+One :class:`Behaviour` serves every group (species) of a scene. At each
+update it runs, in order:
+
+1. **predators** — target choice, pursuit and sprint, captures (prey
+   ``alive`` → False), look-ahead avoidance of the world;
+2. **prey** — per group: neighbour search (alive fish only, blind sector),
+   the rule set (``reynolds`` prioritised sum or ``couzin`` zones, plus flee
+   and world avoidance), then the arbiter, which writes ``commands``;
+3. **dead fish** get ``STEADY`` at speed 0 (they stop).
+
+Groups are duck-typed: ``name``, ``role`` ("prey"/"predator"), ``n``,
+``length`` (N,) m, ``position``/``velocity``/``heading`` (N, 3), ``yaw``
+(N,), ``alive`` (N,) bool, ``commands``. Optional: ``body == "point"``
+(point agents always get ``TURN`` requests, since turning costs them
+nothing, and keep a constant speed per fish) and ``cruise_speed`` (N,) m/s
+(point agents' ``species.speed``; swimmers use ``arbiter.speed`` BL/s).
+
+Rates: :meth:`Behaviour.step` may be called every physics step; it runs
+:meth:`Behaviour.update` when one is due (every ``1/rate`` s) and, between
+updates, turns the one-shot requests ``TURN``/``RAPID_START`` back into
+``STEADY`` after the physics has seen them once (commands.py: writers leave
+requests set only for as long as they mean them). :meth:`update` can also be
+called directly at any rate.
+
+Randomness: every draw comes from the Generator passed in, outside kernels,
+in a fixed order (groups in the order given), so a seed repeats a run
+whatever the thread count.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping, Optional
+
+import numpy as np
+
+from school.commands import RAPID_START, STEADY, TURN
+
+from .arbiter import ArbiterState, arbitrate
+from .config import BehaviourConfig, SpeciesBehaviour
+from .couzin import couzin_direction
+from .neighbours import neighbours
+from .predators import PredatorState, captures, choose_targets, pursue, snout
+from .reynolds import prioritised_sum, reynolds_steering
+from .rules import RULES, RuleContext, perceived_threat
+
+__all__ = ["Behaviour", "Events", "EVENT_KINDS"]
+
+EVENT_KINDS = ("turn_start", "rapid_start", "capture")
+TURN_START, RAPID_START_EVENT, CAPTURE = 0, 1, 2
+
+
+@dataclass
+class Events:
+    """Events of one update, shapes (E,). ``species`` indexes the groups list
+    as passed; ``kind`` indexes :data:`EVENT_KINDS`; ``value``: commanded
+    turn (rad), escape yaw (rad) or the capturing predator's index."""
+
+    time: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    species: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    fish: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    kind: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
+    value: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __len__(self) -> int:
+        return self.time.shape[0]
+
+    @classmethod
+    def concat(cls, parts: list["Events"]) -> "Events":
+        if not parts:
+            return cls()
+        return cls(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("time", "species", "fish", "kind", "value")))
+
+    @classmethod
+    def of(cls, time, species, fish, kind, value) -> "Events":
+        fish = np.asarray(fish, np.int32)
+        e = fish.shape[0]
+        return cls(np.full(e, float(time)), np.full(e, species, np.int32), fish, np.full(e, kind, np.int8),
+                   np.asarray(value, float).reshape(e))
+
+
+@dataclass
+class _GroupState:
+    arbiter: ArbiterState
+    goal_target: np.ndarray
+    wander: np.ndarray
+    base_frequency: np.ndarray
+    predator: Optional[PredatorState] = None
+
+
+def _unit(v):
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0.0, v / n, 0.0)
+
+
+class Behaviour:
+    """Behaviour of every group, built from the ``[behaviour]`` table.
+
+    Parameters
+    ----------
+    config : BehaviourConfig or dict.
+    species : mapping species name → its own ``behaviour`` sub-table
+        (SpeciesBehaviour, dict or None), laid over ``config``.
+
+    Examples
+    --------
+    >>> from school.points import PointGroup
+    >>> rng = np.random.default_rng(1)
+    >>> g = PointGroup.scattered("fish", 20, rng, radius=3.0, speed=1.0)
+    >>> b = Behaviour({"model": "couzin", "rate": 10})
+    >>> ev = b.update([g], 0.0, rng); g.step(0.1)
+    >>> int(g.alive.sum())
+    20
+    """
+
+    def __init__(self, config: BehaviourConfig | dict | None = None,
+                 species: Optional[Mapping[str, SpeciesBehaviour | dict | None]] = None):
+        self.config = config if isinstance(config, BehaviourConfig) else BehaviourConfig.model_validate(config or {})
+        self.species = dict(species or {})
+        self.period = 1.0 / self.config.rate
+        self._resolved: dict[str, BehaviourConfig] = {}
+        self._state: dict[str, _GroupState] = {}
+        self._next = -np.inf
+        self._last = None
+
+    # ----------------------------------------------------------------- config
+    def config_for(self, name: str) -> BehaviourConfig:
+        """The resolved table of one species (global keys + its own)."""
+        if name not in self._resolved:
+            self._resolved[name] = self.config.for_species(self.species.get(name))
+        return self._resolved[name]
+
+    def _group_state(self, g, cfg: BehaviourConfig, rng) -> _GroupState:
+        st = self._state.get(g.name)
+        if st is None:
+            st = _GroupState(
+                arbiter=ArbiterState.draw(g.n, cfg.arbiter, rng),
+                goal_target=np.zeros(g.n, np.int64),
+                wander=np.zeros((g.n, 3)),
+                base_frequency=np.array(g.commands.frequency, float),
+                predator=PredatorState.new(g.n) if g.role == "predator" else None,
+            )
+            self._state[g.name] = st
+        return st
+
+    # ----------------------------------------------------------------- timing
+    def due(self, time: float) -> bool:
+        """Whether an update is due at ``time`` s (a hair of tolerance for float steps)."""
+        return time >= self._next - 1e-9 * max(1.0, abs(time))
+
+    def step(self, groups, time: float, rng: np.random.Generator) -> Events:
+        """Call every physics step: update when due, else retire one-shot requests."""
+        if self.due(time):
+            return self.update(groups, time, rng)
+        for g in groups:
+            if self.config_for(g.name).model != "none" and g.name in self._state:
+                m = g.commands.mode
+                m[(m == TURN) | (m == RAPID_START)] = STEADY
+        return Events()
+
+    # ----------------------------------------------------------------- update
+    def update(self, groups, time: float, rng: np.random.Generator) -> Events:
+        """One behaviour update of all groups at ``time`` s; writes ``commands``.
+
+        Returns the events of this update (turn starts, rapid starts, captures).
+        """
+        dt = self.period if self._last is None else max(time - self._last, 1e-9)
+        self._last = time
+        self._next = time + self.period
+        groups = list(groups)
+        active = [self.config_for(g.name).model != "none" for g in groups]
+        states = [self._group_state(g, self.config_for(g.name), rng) if a else None for g, a in zip(groups, active)]
+        events: list[Events] = []
+
+        preys = [k for k, g in enumerate(groups) if g.role != "predator"]
+        preds = [k for k, g in enumerate(groups) if g.role == "predator"]
+
+        def smooth_vel(g, rows):
+            return g.heading[rows] * np.linalg.norm(g.velocity[rows], axis=1)[:, None]
+
+        # every live predator, as the prey see them
+        p_rows = [np.flatnonzero(groups[k].alive) for k in preds]
+        pred_pos = np.concatenate([groups[k].position[r] for k, r in zip(preds, p_rows)] + [np.zeros((0, 3))])
+        pred_vel = np.concatenate([smooth_vel(groups[k], r) for k, r in zip(preds, p_rows)] + [np.zeros((0, 3))])
+
+        # ---- predators first: captures remove prey from this very update
+        for k, rows in zip(preds, p_rows):
+            if not active[k]:
+                continue
+            g, st, cfg = groups[k], states[k], self.config_for(groups[k].name)
+            prey_sets = [(q, np.flatnonzero(groups[q].alive)) for q in preys]
+            prey_pos = np.concatenate([groups[q].position[r] for q, r in prey_sets] + [np.zeros((0, 3))])
+            prey_vel = np.concatenate([smooth_vel(groups[q], r) for q, r in prey_sets] + [np.zeros((0, 3))])
+            owner = np.concatenate([np.full(r.shape[0], q) for q, r in prey_sets] + [np.zeros(0, int)]).astype(int)
+            local = np.concatenate([r for _, r in prey_sets] + [np.zeros(0, int)]).astype(int)
+            ps, pc = st.predator, cfg.predator
+            L = g.length[rows]
+            sub = PredatorState(ps.sprint_start[rows], ps.rest_until[rows], ps.last_capture[rows])
+            _, point, aim_vel, dist = choose_targets(g.position[rows], L, prey_pos, prey_vel, pc.target, pc.detection)
+            want, _ = pursue(g.position[rows], g.heading[rows], L, point, aim_vel, dist, pc, sub, time)
+            # catches
+            hunting = time >= pc.start and (pc.stop is None or time < pc.stop)
+            ready = np.full(rows.shape[0], hunting) & (time - sub.last_capture >= pc.handling_time)
+            pi, qi = captures(snout(g.position[rows], g.heading[rows], L), L, prey_pos, pc.capture_radius, ready)
+            for a, b in zip(pi, qi):
+                gq = groups[owner[b]]
+                gq.alive[local[b]] = False
+                events.append(Events.of(time, owner[b], [local[b]], CAPTURE, [rows[a]]))
+            sub.last_capture[pi] = time
+            sub.rest_until[pi] = time + pc.rest_time  # a pass after a catch
+            sub.sprint_start[pi] = -np.inf
+            ps.sprint_start[rows], ps.rest_until[rows], ps.last_capture[rows] = sub.sprint_start, sub.rest_until, sub.last_capture
+            # world avoidance outranks the chase
+            vel = smooth_vel(g, rows)
+            cruise = pc.cruise * L
+            ctx = RuleContext(g.position[rows], vel, g.heading[rows], L, cruise, world=cfg.world, dt=dt, time=time)
+            req = np.zeros((3, rows.shape[0], 3))
+            RULES["obstacles"].apply(ctx, cfg.reynolds.obstacles, req[0])
+            RULES["containment"].apply(ctx, cfg.reynolds.containment, req[1])
+            req[2] = want - vel
+            desired = vel + prioritised_sum(req, np.linalg.norm(want, axis=1) + cfg.reynolds.max_steer * cruise)
+            lo = 0.5 * cruise
+            hi = pc.sprint_speed * L
+            self._arbitrate(g, rows, desired, cfg, st, time, events, k, speed_range=(lo, hi))
+
+        # ---- prey
+        for k in preys:
+            if not active[k]:
+                continue
+            g, st, cfg = groups[k], states[k], self.config_for(groups[k].name)
+            n = g.n
+            # draws for all n fish, in a fixed order, whoever is alive
+            wander_noise = rng.standard_normal((n, 3))
+            couzin_noise = rng.standard_normal((n, 3))
+            uniforms = rng.uniform(0.0, 1.0, (n, 2))
+            rows = np.flatnonzero(g.alive)
+            self._dead(g)
+            if rows.shape[0] == 0:
+                continue
+            L = g.length[rows]
+            base = g.cruise_speed[rows] if hasattr(g, "cruise_speed") else cfg.arbiter.speed * L
+            cruise = base * st.arbiter.speed_factor[rows]
+            pos = np.ascontiguousarray(g.position[rows], dtype=float)
+            head = np.ascontiguousarray(g.heading[rows], dtype=float)
+            vel = smooth_vel(g, rows)
+            is_couzin = cfg.model == "couzin"
+            fov = cfg.couzin.field_of_view if is_couzin else cfg.reynolds.field_of_view
+            cos_half = float(np.cos(np.radians(0.5 * fov)))
+            if is_couzin:
+                c = cfg.couzin
+                radius = (c.repulsion + c.orientation_width + c.attraction_width) * L.max()
+                k_near = None
+            else:
+                r = cfg.reynolds
+                radius = max(r.separation.radius, r.alignment.radius, r.cohesion.radius) * L.max()
+                k_near = r.k_nearest
+            nbr = neighbours(pos, radius, head, fov, k_max=cfg.neighbours.k_max, k_nearest=k_near)
+            ctx = RuleContext(pos, vel, head, L, cruise, nbr, pred_pos, pred_vel, cfg.world, dt, time,
+                              st.goal_target[rows], st.wander[rows], wander_noise[rows], cos_half)
+            if is_couzin:
+                vdir = _unit(vel)
+                vdir = np.where(np.linalg.norm(vdir, axis=1, keepdims=True) > 0, vdir, head)
+                # flee and world avoidance bend the zonal direction before the turn limit
+                req = np.zeros((3, rows.shape[0], 3))
+                RULES["obstacles"].apply(ctx, cfg.reynolds.obstacles, req[0])
+                RULES["containment"].apply(ctx, cfg.reynolds.containment, req[1])
+                RULES["flee"].apply(ctx, cfg.reynolds.flee, req[2])
+                extra = prioritised_sum(req, cfg.reynolds.max_steer * cruise) if req.any() else None
+                d = couzin_direction(pos, vdir, head, L, nbr, cfg.couzin, couzin_noise[rows], dt, extra, cruise)
+                desired = d * cruise[:, None]
+            else:
+                desired = vel + reynolds_steering(ctx, cfg.reynolds)
+                st.goal_target[rows] = ctx.goal_target
+                st.wander[rows] = ctx.wander_state
+            threat_dist = threat_yaw = None
+            if pred_pos.shape[0]:
+                threat_dist, which = perceived_threat(pos, head, pred_pos, cos_half, cfg.reynolds.flee.rear_detection)
+                to = pred_pos[np.maximum(which, 0)] - pos
+                threat_yaw = np.arctan2(to[:, 1], to[:, 0])
+            point = getattr(g, "body", "swimmer") == "point"
+            speed_range = (cruise, cruise) if point else (cfg.arbiter.min_speed * L, cfg.arbiter.max_speed * L)
+            self._arbitrate(g, rows, desired, cfg, st, time, events, k, threat_dist, threat_yaw,
+                            uniforms[rows], speed_range=speed_range)
+        for k in preds:
+            if active[k]:
+                self._dead(groups[k])
+        return Events.concat(events)
+
+    # ----------------------------------------------------------------- helpers
+    def _arbitrate(self, g, rows, desired, cfg, st, time, events, k, threat_dist=None, threat_yaw=None,
+                   uniforms=None, speed_range=None):
+        point = getattr(g, "body", "swimmer") == "point"
+        acfg = cfg.arbiter.model_copy(update={"turn_threshold": 0.0}) if point else cfg.arbiter
+        was_turn = g.commands.mode[rows] == TURN
+        rapid = arbitrate(g.commands, rows, g.yaw[rows], desired, g.length[rows], acfg, st.arbiter, time,
+                          threat_dist, threat_yaw, uniforms, st.base_frequency[rows],
+                          speed_range=speed_range, can_startle=g.role != "predator")
+        m = g.commands.mode[rows]
+        new_turn = (m == TURN) & ~was_turn
+        if new_turn.any():
+            events.append(Events.of(time, k, rows[new_turn], TURN_START, g.commands.turn[rows[new_turn]]))
+        if rapid.any():
+            events.append(Events.of(time, k, rows[rapid], RAPID_START_EVENT, g.commands.escape[rows[rapid]]))
+
+    @staticmethod
+    def _dead(g):
+        dead = ~np.asarray(g.alive, bool)
+        if dead.any():
+            c = g.commands
+            c.mode[dead] = STEADY
+            c.speed[dead] = 0.0
+            c.frequency[dead] = 0.0
+            c.turn[dead] = 0.0
+            c.bias[dead] = 0.0
+            c.climb[dead] = 0.0
+
+    # ----------------------------------------------------------------- checkpoints
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Engine state as float64 arrays, keys ``<species>/<item>``."""
+        d = {"_clock": np.array([self._next, np.nan if self._last is None else self._last])}
+        for name, s in self._state.items():
+            a = s.arbiter
+            d[f"{name}/last_escape"] = a.last_escape.copy()
+            d[f"{name}/speed_factor"] = a.speed_factor.copy()
+            d[f"{name}/gait_factor"] = a.gait_factor.copy()
+            d[f"{name}/phase"] = a.phase.copy()
+            d[f"{name}/goal_target"] = s.goal_target.astype(np.float64)
+            d[f"{name}/wander"] = s.wander.copy()
+            d[f"{name}/base_frequency"] = s.base_frequency.copy()
+            if s.predator is not None:
+                d[f"{name}/sprint_start"] = s.predator.sprint_start.copy()
+                d[f"{name}/rest_until"] = s.predator.rest_until.copy()
+                d[f"{name}/last_capture"] = s.predator.last_capture.copy()
+        return d
+
+    def load_state(self, d: Mapping[str, np.ndarray]) -> None:
+        """Restore a :meth:`state_dict`."""
+        nxt, last = np.asarray(d["_clock"], float)
+        self._next = float(nxt)
+        self._last = None if np.isnan(last) else float(last)
+        names = {k.split("/")[0] for k in d if "/" in k}
+        self._state = {}
+        for name in names:
+            g = lambda item: np.asarray(d[f"{name}/{item}"], float)  # noqa: E731
+            pred = None
+            if f"{name}/sprint_start" in d:
+                pred = PredatorState(g("sprint_start"), g("rest_until"), g("last_capture"))
+            self._state[name] = _GroupState(
+                ArbiterState(g("last_escape"), g("speed_factor"), g("gait_factor"), g("phase")),
+                g("goal_target").astype(np.int64), g("wander"), g("base_frequency"), pred)
+
+    def phase(self, name: str) -> Optional[np.ndarray]:
+        """Per-fish tail-beat phase offsets (N,) rad of a species, once drawn."""
+        s = self._state.get(name)
+        return None if s is None else s.arbiter.phase

@@ -1,0 +1,70 @@
+"""Reynolds 1987 rule set: a weighted, prioritised sum of steering vectors.
+
+Prioritised acceleration allocation (Reynolds 1987, §"Arbitrating
+independent behaviors"): requests are taken in priority order, collision
+avoidance (obstacles, containment, flee, separation) before velocity matching
+(alignment, cruise) before centring (cohesion, goal, wander), and added
+whole while the sum of their magnitudes stays within the budget; the request
+that crosses the budget is cut to fit and later ones get nothing. So in a
+crisis the avoidance requests use the whole budget.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .rules import RULES, RuleContext
+
+__all__ = ["prioritised_sum", "rule_order", "reynolds_steering"]
+
+
+def prioritised_sum(requests: np.ndarray, budget: np.ndarray) -> np.ndarray:
+    """Allocate a steering budget to requests in priority order.
+
+    Parameters
+    ----------
+    requests : (R, N, 3) m/s
+        Steering requests, highest priority first.
+    budget : (N,) m/s
+        Largest sum of request magnitudes per fish.
+
+    Returns
+    -------
+    (N, 3) m/s
+        Σ_r c_r·a_r with c_r = clip((budget − Σ_{q<r}|a_q|)/|a_r|, 0, 1).
+
+    Examples
+    --------
+    >>> a = np.array([[[3.0, 0, 0]], [[0, 4.0, 0]]])
+    >>> prioritised_sum(a, np.array([5.0])).tolist()
+    [[3.0, 2.0, 0.0]]
+    """
+    mag = np.sqrt(np.einsum("rni,rni->rn", requests, requests))
+    before = np.cumsum(mag, axis=0) - mag
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.clip((budget[None, :] - before) / mag, 0.0, 1.0)
+    c[mag == 0.0] = 0.0
+    return np.einsum("rn,rni->ni", c, requests)
+
+
+def rule_order(names=None) -> list[str]:
+    """Registered rule names sorted by priority (stable in registry order)."""
+    names = list(RULES) if names is None else list(names)
+    return sorted(names, key=lambda k: RULES[k].priority)
+
+
+def reynolds_steering(ctx: RuleContext, cfg) -> np.ndarray:
+    """Prioritised steering (N, 3) m/s of one group.
+
+    Parameters
+    ----------
+    ctx : RuleContext
+    cfg : behaviours.config.ReynoldsConfig
+        One sub-table per rule (its ``weight`` 0 switches it off) and the
+        budget ``max_steer`` in cruise speeds.
+    """
+    order = rule_order()
+    req = np.zeros((len(order), ctx.n, 3))
+    for r, name in enumerate(order):
+        RULES[name].apply(ctx, getattr(cfg, name), req[r])
+    return prioritised_sum(req, cfg.max_steer * ctx.cruise)

@@ -1,0 +1,564 @@
+"""Steering rules: each adds a steering vector into an output ``(N, 3)``.
+
+A steering vector is a requested change of velocity, m/s. Directional rules
+scale a dimensionless push of magnitude ≤ 1 by ``gain = weight · cruise``
+(the fish's preferred speed, m/s), so weights are comparable across rules
+and sizes of fish; velocity-matching rules (alignment, cruise) give
+``weight ·`` a velocity difference. Radii are in body lengths of the focal
+fish (``length`` (N,) m).
+
+Every rule is a pure kernel over arrays (``*_kernel`` / whole-array
+functions, separately testable), plus a thin adapter ``rule(ctx, params,
+out)`` registered in :data:`RULES` under its config name. The registry
+order is the priority order of :mod:`behaviours.reynolds`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+from numba import njit, prange
+
+from .neighbours import NeighbourList
+
+__all__ = [
+    "RuleContext", "Rule", "RULES", "register",
+    "separation_kernel", "alignment_kernel", "cohesion_kernel", "flee_kernel", "perceived_threat",
+    "sphere_kernel", "wall_kernel", "containment_kernel", "goal_kernel", "wander_update", "cruise_kernel",
+]
+
+
+# --------------------------------------------------------------------------- helpers
+
+@njit(cache=True, inline="always")
+def _side(hx, hy, hz):
+    """Unit vector perpendicular to heading, to its left in the horizontal
+    plane (z × h); x if the heading is vertical. Breaks head-on symmetry."""
+    px = -hy
+    py = hx
+    n = np.sqrt(px * px + py * py)
+    if n < 1e-9:
+        return 1.0, 0.0, 0.0
+    return px / n, py / n, 0.0 * hz
+
+
+@njit(cache=True, inline="always")
+def _turnable(sx, sy, sz, hx, hy, hz):
+    """Add a sideways part to a push ``s`` that points (nearly) straight
+    against the heading, so the fish turns instead of only braking."""
+    m = np.sqrt(sx * sx + sy * sy + sz * sz)
+    if m == 0.0:
+        return sx, sy, sz
+    along = sx * hx + sy * hy + sz * hz
+    lx = sx - along * hx
+    ly = sy - along * hy
+    lz = sz - along * hz
+    if np.sqrt(lx * lx + ly * ly + lz * lz) < 0.3 * m and along < 0.0:
+        px, py, pz = _side(hx, hy, hz)
+        return sx + m * px, sy + m * py, sz + m * pz
+    return sx, sy, sz
+
+
+# --------------------------------------------------------------------------- neighbour rules
+
+@njit(cache=True, parallel=True)
+def separation_kernel(pos, length, index, count, radius, gain, out):
+    """Push away from neighbours closer than ``radius·length``.
+
+    Parameters
+    ----------
+    pos : (N, 3) m.   length : (N,) m.   index, count : neighbour lists (rows nearest first).
+    radius : float, BL.   gain : (N,) m/s.   out : (N, 3) m/s, added to.
+
+    Push = −Σ r̂_ij (1 − d_ij/R), magnitude capped at 1.
+    """
+    for i in prange(pos.shape[0]):
+        r = radius * length[i]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        for k in range(count[i]):
+            j = index[i, k]
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dz = pos[j, 2] - pos[i, 2]
+            d = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if d >= r:
+                break
+            if d > 0.0:
+                w = (1.0 - d / r) / d
+                ax -= w * dx
+                ay -= w * dy
+                az -= w * dz
+        m = np.sqrt(ax * ax + ay * ay + az * az)
+        s = gain[i] / m if m > 1.0 else gain[i]
+        out[i, 0] += s * ax
+        out[i, 1] += s * ay
+        out[i, 2] += s * az
+
+
+@njit(cache=True, parallel=True)
+def alignment_kernel(pos, vel, length, index, count, radius, weight, out):
+    """Add ``weight·(mean neighbour velocity − own velocity)`` over neighbours
+    within ``radius·length``. vel (N, 3) m/s; out (N, 3) m/s."""
+    for i in prange(pos.shape[0]):
+        r2 = (radius * length[i]) ** 2
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        c = 0
+        for k in range(count[i]):
+            j = index[i, k]
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dz = pos[j, 2] - pos[i, 2]
+            if dx * dx + dy * dy + dz * dz >= r2:
+                break
+            sx += vel[j, 0]
+            sy += vel[j, 1]
+            sz += vel[j, 2]
+            c += 1
+        if c > 0:
+            out[i, 0] += weight * (sx / c - vel[i, 0])
+            out[i, 1] += weight * (sy / c - vel[i, 1])
+            out[i, 2] += weight * (sz / c - vel[i, 2])
+
+
+@njit(cache=True, parallel=True)
+def cohesion_kernel(pos, length, index, count, radius, gain, out):
+    """Steer toward the centroid of neighbours within ``R = radius·length``:
+    push = (centroid − p)/R (magnitude ≤ 1). out (N, 3) m/s."""
+    for i in prange(pos.shape[0]):
+        r = radius * length[i]
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        c = 0
+        for k in range(count[i]):
+            j = index[i, k]
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dz = pos[j, 2] - pos[i, 2]
+            if dx * dx + dy * dy + dz * dz >= r * r:
+                break
+            sx += dx
+            sy += dy
+            sz += dz
+            c += 1
+        if c > 0:
+            g = gain[i] / (c * r)
+            out[i, 0] += g * sx
+            out[i, 1] += g * sy
+            out[i, 2] += g * sz
+
+
+# --------------------------------------------------------------------------- predators
+
+@njit(cache=True, parallel=True)
+def perceived_threat(pos, heading, pred_pos, cos_half, rear):
+    """Nearest predator as each fish perceives it.
+
+    A predator in the blind sector (angle from the heading above the half
+    field of view, ``cos_half`` its cosine) is noticed later: its distance
+    counts as ``d / rear`` (biology.md: attacks from behind are noticed
+    later).
+
+    Returns
+    -------
+    dist : (N,) m, perceived distance (``inf`` without predators).
+    which : (N,) int64, index of that predator (−1 without).
+    """
+    n = pos.shape[0]
+    dist = np.full(n, np.inf)
+    which = np.full(n, -1, np.int64)
+    for i in prange(n):
+        for p in range(pred_pos.shape[0]):
+            dx = pred_pos[p, 0] - pos[i, 0]
+            dy = pred_pos[p, 1] - pos[i, 1]
+            dz = pred_pos[p, 2] - pos[i, 2]
+            d = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if heading[i, 0] * dx + heading[i, 1] * dy + heading[i, 2] * dz < cos_half * d:
+                d = d / rear
+            if d < dist[i]:
+                dist[i] = d
+                which[i] = p
+    return dist, which
+
+
+@njit(cache=True, parallel=True)
+def flee_kernel(pos, vel, heading, length, pred_pos, pred_vel, radius, cos_half, rear, approach_gain, cruise, gain, out):
+    """Push away from every predator within ``D = radius·length`` (perceived).
+
+    Strength per predator: (1 − d/D)·(1 + approach_gain·max(0, closing)/cruise),
+    closing = −ṙ (m/s) the rate at which the gap shrinks; direction −r̂.
+    The summed push is capped at magnitude ``1 + approach_gain``.
+    pos, vel, heading (N, 3); pred_pos, pred_vel (M, 3); cruise, gain (N,) m/s.
+    """
+    cap = 1.0 + approach_gain
+    for i in prange(pos.shape[0]):
+        dmax = radius * length[i]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        for p in range(pred_pos.shape[0]):
+            dx = pred_pos[p, 0] - pos[i, 0]
+            dy = pred_pos[p, 1] - pos[i, 1]
+            dz = pred_pos[p, 2] - pos[i, 2]
+            d = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if d == 0.0:
+                continue
+            dp = d
+            if heading[i, 0] * dx + heading[i, 1] * dy + heading[i, 2] * dz < cos_half * d:
+                dp = d / rear
+            if dp >= dmax:
+                continue
+            closing = -((pred_vel[p, 0] - vel[i, 0]) * dx + (pred_vel[p, 1] - vel[i, 1]) * dy
+                        + (pred_vel[p, 2] - vel[i, 2]) * dz) / d
+            s = (1.0 - dp / dmax) * (1.0 + approach_gain * max(closing, 0.0) / max(cruise[i], 1e-12))
+            ax -= s * dx / d
+            ay -= s * dy / d
+            az -= s * dz / d
+        m = np.sqrt(ax * ax + ay * ay + az * az)
+        if m > cap:
+            ax *= cap / m
+            ay *= cap / m
+            az *= cap / m
+        ax, ay, az = _turnable(ax, ay, az, heading[i, 0], heading[i, 1], heading[i, 2])
+        out[i, 0] += gain[i] * ax
+        out[i, 1] += gain[i] * ay
+        out[i, 2] += gain[i] * az
+
+
+# --------------------------------------------------------------------------- world
+
+@njit(cache=True, parallel=True)
+def sphere_kernel(pos, heading, length, reach, centres, radii, margin, gain, out):
+    """Look-ahead avoidance of spheres.
+
+    Each fish probes the segment ``p → p + reach·h`` (reach (N,) m). For a
+    sphere of radius ``R' = R + margin·length`` whose closest point to that
+    segment (at distance ``t`` along it) lies within ``R'``, push sideways,
+    away from the centre, by ``(R' − q)/R' · (1 − ½ t/reach)``; a fish already
+    inside ``R'`` is pushed straight out with strength 1. Sum capped at 1.
+    centres (S, 3) m; radii (S,) m; out (N, 3) m/s.
+    """
+    for i in prange(pos.shape[0]):
+        hx = heading[i, 0]
+        hy = heading[i, 1]
+        hz = heading[i, 2]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        for s in range(centres.shape[0]):
+            rr = radii[s] + margin * length[i]
+            wx = centres[s, 0] - pos[i, 0]
+            wy = centres[s, 1] - pos[i, 1]
+            wz = centres[s, 2] - pos[i, 2]
+            w = np.sqrt(wx * wx + wy * wy + wz * wz)
+            if w < rr:
+                if w > 0.0:
+                    ax -= wx / w
+                    ay -= wy / w
+                    az -= wz / w
+                continue
+            t = min(max(wx * hx + wy * hy + wz * hz, 0.0), reach[i])
+            qx = pos[i, 0] + t * hx - centres[s, 0]
+            qy = pos[i, 1] + t * hy - centres[s, 1]
+            qz = pos[i, 2] + t * hz - centres[s, 2]
+            q = np.sqrt(qx * qx + qy * qy + qz * qz)
+            if q >= rr or t <= 0.0:
+                continue
+            strength = (rr - q) / rr * (1.0 - 0.5 * t / reach[i])
+            along = qx * hx + qy * hy + qz * hz
+            lx = qx - along * hx
+            ly = qy - along * hy
+            lz = qz - along * hz
+            ln = np.sqrt(lx * lx + ly * ly + lz * lz)
+            if ln < 1e-9 * rr:  # dead ahead: pick a side
+                lx, ly, lz = _side(hx, hy, hz)
+                ln = 1.0
+            ax += strength * lx / ln
+            ay += strength * ly / ln
+            az += strength * lz / ln
+        m = np.sqrt(ax * ax + ay * ay + az * az)
+        g = gain[i] / m if m > 1.0 else gain[i]
+        out[i, 0] += g * ax
+        out[i, 1] += g * ay
+        out[i, 2] += g * az
+
+
+@njit(cache=True, parallel=True)
+def wall_kernel(pos, heading, length, reach, lo, hi, margin, gain, out):
+    """Look-ahead avoidance of the walls of an axis-aligned box (fish inside).
+
+    The probe point ``f = p + reach·h`` is compared with the box shrunk by
+    ``margin·length``; on each axis where it (or the fish itself) is beyond
+    that, push inward by the overshoot over ``reach + margin·length``
+    (≤ 1). A push straight against the heading gets a sideways part.
+    lo, hi (3,) m; reach (N,) m; out (N, 3) m/s.
+    """
+    for i in prange(pos.shape[0]):
+        m = margin * length[i]
+        span = reach[i] + m
+        s = np.zeros(3)
+        for k in range(3):
+            f = pos[i, k] + reach[i] * heading[i, k]
+            over_hi = max(f, pos[i, k]) - (hi[k] - m)
+            over_lo = (lo[k] + m) - min(f, pos[i, k])
+            if over_hi > 0.0:
+                s[k] -= min(over_hi / span, 1.0)
+            if over_lo > 0.0:
+                s[k] += min(over_lo / span, 1.0)
+        sx, sy, sz = _turnable(s[0], s[1], s[2], heading[i, 0], heading[i, 1], heading[i, 2])
+        out[i, 0] += gain[i] * sx
+        out[i, 1] += gain[i] * sy
+        out[i, 2] += gain[i] * sz
+
+
+@njit(cache=True, parallel=True)
+def containment_kernel(pos, heading, length, lo, hi, margin, gain, out):
+    """Soft bounds: inside the band ``margin·length`` wide at each face, and
+    beyond it, pull inward by depth/band (≤ 1). lo, hi (3,) m; out (N, 3) m/s."""
+    for i in prange(pos.shape[0]):
+        m = margin * length[i]
+        s = np.zeros(3)
+        for k in range(3):
+            dh = pos[i, k] - (hi[k] - m)
+            dl = (lo[k] + m) - pos[i, k]
+            if dh > 0.0:
+                s[k] -= min(dh / m, 1.0)
+            if dl > 0.0:
+                s[k] += min(dl / m, 1.0)
+        sx, sy, sz = _turnable(s[0], s[1], s[2], heading[i, 0], heading[i, 1], heading[i, 2])
+        out[i, 0] += gain[i] * sx
+        out[i, 1] += gain[i] * sy
+        out[i, 2] += gain[i] * sz
+
+
+@njit(cache=True, parallel=True)
+def goal_kernel(pos, waypoints, loop, arrive, target, gain, out):
+    """Steer toward each fish's current waypoint; advance ``target`` in place.
+
+    A fish moves on to the next waypoint when it is within ``arrive`` m of
+    its current one, or has passed it (beyond the plane through the
+    waypoint normal to the leg that leads there). With ``loop`` the path
+    wraps; without, ``target == W`` means finished (no pull).
+    waypoints (W, 3) m; target (N,) int64; out (N, 3) m/s.
+    """
+    nw = waypoints.shape[0]
+    for i in prange(pos.shape[0]):
+        k = target[i]
+        if k >= nw or nw == 0:
+            continue
+        for _ in range(nw):  # skip every waypoint already reached
+            dx = waypoints[k, 0] - pos[i, 0]
+            dy = waypoints[k, 1] - pos[i, 1]
+            dz = waypoints[k, 2] - pos[i, 2]
+            d = np.sqrt(dx * dx + dy * dy + dz * dz)
+            passed = False
+            if nw > 1 and (k > 0 or loop):
+                kp = (k - 1) % nw
+                lx = waypoints[k, 0] - waypoints[kp, 0]
+                ly = waypoints[k, 1] - waypoints[kp, 1]
+                lz = waypoints[k, 2] - waypoints[kp, 2]
+                passed = -(dx * lx + dy * ly + dz * lz) > 0.0
+            if d >= arrive and not passed:
+                break
+            k += 1
+            if k >= nw:
+                if loop:
+                    k = 0
+                else:
+                    break
+        target[i] = k
+        if k >= nw:
+            continue
+        dx = waypoints[k, 0] - pos[i, 0]
+        dy = waypoints[k, 1] - pos[i, 1]
+        dz = waypoints[k, 2] - pos[i, 2]
+        d = np.sqrt(dx * dx + dy * dy + dz * dz)
+        if d > 0.0:
+            out[i, 0] += gain[i] * dx / d
+            out[i, 1] += gain[i] * dy / d
+            out[i, 2] += gain[i] * dz / d
+
+
+def wander_update(state: np.ndarray, noise: np.ndarray, dt: float, time: float, vertical: float) -> None:
+    """Advance the smooth wander vectors in place (Ornstein–Uhlenbeck).
+
+    ``state ← a·state + √(1−a²)·noise``, a = exp(−dt/time): unit variance
+    per axis, correlation time ``time`` s; z is scaled by ``vertical``.
+    state, noise : (N, 3); noise are standard normals drawn by the caller
+    from a ``numpy.random.Generator``.
+    """
+    a = np.exp(-dt / time)
+    state *= a
+    state += np.sqrt(1.0 - a * a) * noise * np.array([1.0, 1.0, vertical])
+
+
+@njit(cache=True, parallel=True)
+def cruise_kernel(vel, heading, cruise, weight, out):
+    """Add ``weight·(cruise − |v|)·h``: pull the speed toward the preferred one.
+    vel, heading (N, 3); cruise (N,) m/s; out (N, 3) m/s."""
+    for i in prange(vel.shape[0]):
+        u = np.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2 + vel[i, 2] ** 2)
+        g = weight * (cruise[i] - u)
+        out[i, 0] += g * heading[i, 0]
+        out[i, 1] += g * heading[i, 1]
+        out[i, 2] += g * heading[i, 2]
+
+
+# --------------------------------------------------------------------------- registry
+
+@dataclass
+class RuleContext:
+    """What the rules of one group see at one behaviour update (alive fish only).
+
+    Attributes
+    ----------
+    position, velocity, heading : (N, 3) m, m/s, unit. ``velocity`` is the
+        smoothed ``heading·speed`` of each fish.
+    length : (N,) m.   cruise : (N,) m/s, preferred speed of each fish.
+    nbr : NeighbourList of the group (or None).
+    pred_position, pred_velocity : (M, 3) every live predator.
+    world : :class:`behaviours.config.World`.
+    dt : s since the last update.   time : s.
+    goal_target : (N,) int64 state of the goal rule (written).
+    wander_state : (N, 3) state of the wander rule (written).
+    wander_noise : (N, 3) standard normals for this update.
+    cos_half : cosine of half the field of view (for flee).
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    heading: np.ndarray
+    length: np.ndarray
+    cruise: np.ndarray
+    nbr: Optional[NeighbourList] = None
+    pred_position: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    pred_velocity: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    world: object = None
+    dt: float = 0.1
+    time: float = 0.0
+    goal_target: Optional[np.ndarray] = None
+    wander_state: Optional[np.ndarray] = None
+    wander_noise: Optional[np.ndarray] = None
+    cos_half: float = -1.0
+
+    @property
+    def n(self) -> int:
+        return self.position.shape[0]
+
+
+@dataclass(frozen=True)
+class Rule:
+    """A registered rule: ``apply(ctx, params, out)`` adds into ``out`` (N, 3).
+
+    ``priority``: 0 collision avoidance, 1 velocity matching, 2 centring and goals.
+    """
+
+    name: str
+    priority: int
+    apply: Callable
+
+
+RULES: dict[str, Rule] = {}
+
+
+def register(name: str, priority: int):
+    """Decorator: add ``fn(ctx, params, out)`` to :data:`RULES` under ``name``."""
+
+    def deco(fn):
+        RULES[name] = Rule(name, priority, fn)
+        return fn
+
+    return deco
+
+
+def _empty_nbr(ctx):
+    return ctx.nbr is None or ctx.n == 0
+
+
+def _reach(ctx, params):
+    return params.lookahead * ctx.cruise + ctx.length
+
+
+@register("obstacles", 0)
+def obstacles(ctx: RuleContext, p, out: np.ndarray) -> None:
+    """Spheres and box walls of ``ctx.world`` (look-ahead)."""
+    w = ctx.world
+    if w is None or p.weight == 0.0:
+        return
+    gain = p.weight * ctx.cruise
+    if w.spheres:
+        c = np.array([s.centre for s in w.spheres], float)
+        r = np.array([s.radius for s in w.spheres], float)
+        sphere_kernel(ctx.position, ctx.heading, ctx.length, _reach(ctx, p), c, r, p.margin, gain, out)
+    if w.walls is not None:
+        wall_kernel(ctx.position, ctx.heading, ctx.length, _reach(ctx, p),
+                    np.array(w.walls.min, float), np.array(w.walls.max, float), p.margin, gain, out)
+
+
+@register("containment", 0)
+def containment(ctx: RuleContext, p, out: np.ndarray) -> None:
+    """Soft pull back inside ``ctx.world.bounds``."""
+    w = ctx.world
+    if w is None or w.bounds is None or p.weight == 0.0:
+        return
+    containment_kernel(ctx.position, ctx.heading, ctx.length, np.array(w.bounds.min, float),
+                       np.array(w.bounds.max, float), p.margin, p.weight * ctx.cruise, out)
+
+
+@register("flee", 0)
+def flee(ctx: RuleContext, p, out: np.ndarray) -> None:
+    """Away from predators within the detection radius."""
+    if ctx.pred_position.shape[0] == 0 or p.weight == 0.0:
+        return
+    flee_kernel(ctx.position, ctx.velocity, ctx.heading, ctx.length, ctx.pred_position, ctx.pred_velocity,
+                p.radius, ctx.cos_half, p.rear_detection, p.approach_gain, ctx.cruise, p.weight * ctx.cruise, out)
+
+
+@register("separation", 0)
+def separation(ctx: RuleContext, p, out: np.ndarray) -> None:
+    if _empty_nbr(ctx) or p.weight == 0.0:
+        return
+    separation_kernel(ctx.position, ctx.length, ctx.nbr.index, ctx.nbr.count, p.radius, p.weight * ctx.cruise, out)
+
+
+@register("alignment", 1)
+def alignment(ctx: RuleContext, p, out: np.ndarray) -> None:
+    if _empty_nbr(ctx) or p.weight == 0.0:
+        return
+    alignment_kernel(ctx.position, ctx.velocity, ctx.length, ctx.nbr.index, ctx.nbr.count, p.radius, p.weight, out)
+
+
+@register("cruise", 1)
+def cruise(ctx: RuleContext, p, out: np.ndarray) -> None:
+    if p.weight == 0.0:
+        return
+    cruise_kernel(ctx.velocity, ctx.heading, ctx.cruise, p.weight, out)
+
+
+@register("cohesion", 2)
+def cohesion(ctx: RuleContext, p, out: np.ndarray) -> None:
+    if _empty_nbr(ctx) or p.weight == 0.0:
+        return
+    cohesion_kernel(ctx.position, ctx.length, ctx.nbr.index, ctx.nbr.count, p.radius, p.weight * ctx.cruise, out)
+
+
+@register("goal", 2)
+def goal(ctx: RuleContext, p, out: np.ndarray) -> None:
+    if not p.waypoints or p.weight == 0.0 or ctx.goal_target is None:
+        return
+    goal_kernel(ctx.position, np.array(p.waypoints, float), p.loop, p.arrive, ctx.goal_target,
+                p.weight * ctx.cruise, out)
+
+
+@register("wander", 2)
+def wander(ctx: RuleContext, p, out: np.ndarray) -> None:
+    if p.weight == 0.0 or ctx.wander_state is None:
+        return
+    wander_update(ctx.wander_state, ctx.wander_noise, ctx.dt, p.time, p.vertical)
+    out += (p.weight * ctx.cruise)[:, None] * ctx.wander_state

@@ -1,0 +1,219 @@
+"""Point agents (``body = "point"``): constant-speed fish with a turning-rate limit.
+
+Used for quick previews, huge background schools (a level of detail) and for
+checking the rule sets against their papers (Couzin et al. 2002 uses exactly
+such agents). A :class:`PointGroup` has the attributes the behaviour layer
+and the recorder read from any group, and reads its :class:`Commands`:
+
+``STEADY``
+    cruise at ``speed`` (m/s; NaN → the species speed), curving at a yaw rate
+    ``bias·speed/L`` toward pitch ``climb``;
+``TURN``
+    turn toward yaw ``yaw + turn`` (re-read every step) and pitch ``climb``;
+``RAPID_START``
+    unless one is running: turn toward the absolute yaw ``escape`` at the
+    escape turning rate and burst to ``burst ×`` the species speed for
+    ``burst_time`` s (biology.md: flash expansion, 10–20 BL/s; peak turning
+    rate 434–1023 °/s).
+
+Every step the heading rotates along a great circle toward the target
+direction by at most ``rate·dt``, the speed relaxes toward its target over
+``speed_time`` s (outside bursts), and the centre advances by ``speed·dt``
+along the new heading. Dead agents (``alive`` False) stop.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+from numba import njit, prange
+
+from .commands import RAPID_START, STEADY, TURN, Commands
+
+__all__ = ["PointGroup"]
+
+
+@njit(cache=True, parallel=True)
+def _step(pos, vel, heading, speed, alive, mode_out, esc_timer, esc_target,
+          c_mode, c_speed, c_turn, c_escape, c_climb, c_bias,
+          length, base, rate, esc_rate, burst, burst_time, speed_time, max_pitch, dt):
+    for i in prange(pos.shape[0]):
+        if not alive[i]:
+            speed[i] = 0.0
+            vel[i, 0] = 0.0
+            vel[i, 1] = 0.0
+            vel[i, 2] = 0.0
+            mode_out[i] = STEADY
+            continue
+        hx = heading[i, 0]
+        hy = heading[i, 1]
+        hz = heading[i, 2]
+        yaw = np.arctan2(hy, hx)
+        m = c_mode[i]
+        if m == RAPID_START and esc_timer[i] <= 0.0:
+            esc_timer[i] = burst_time
+            esc_target[i] = c_escape[i]
+            speed[i] = burst * base[i]
+        escaping = esc_timer[i] > 0.0
+        r = rate
+        if escaping:
+            ty = esc_target[i]
+            tp = 0.0
+            r = esc_rate
+            vt = burst * base[i]
+            esc_timer[i] -= dt
+        else:
+            vt = c_speed[i] if np.isfinite(c_speed[i]) else base[i]
+            tp = min(max(c_climb[i], -max_pitch), max_pitch)
+            if m == TURN:
+                ty = yaw + c_turn[i]
+            else:
+                dy = c_bias[i] * speed[i] / length[i] * dt
+                ty = yaw + min(max(dy, -rate * dt), rate * dt)
+        # target direction, then a great-circle turn of at most r·dt
+        cp = np.cos(tp)
+        tx = cp * np.cos(ty)
+        tyv = cp * np.sin(ty)
+        tz = np.sin(tp)
+        c = min(max(hx * tx + hy * tyv + hz * tz, -1.0), 1.0)
+        ang = np.arccos(c)
+        lim = r * dt
+        if ang <= lim:
+            nx, ny, nz = tx, tyv, tz
+        else:
+            px = tx - c * hx
+            py = tyv - c * hy
+            pz = tz - c * hz
+            pn = np.sqrt(px * px + py * py + pz * pz)
+            if pn < 1e-12:  # exactly behind: turn left
+                px, py, pz = -hy, hx, 0.0
+                pn = np.sqrt(px * px + py * py)
+                if pn < 1e-12:
+                    px, py, pz, pn = 1.0, 0.0, 0.0, 1.0
+            ca = np.cos(lim)
+            sa = np.sin(lim)
+            nx = ca * hx + sa * px / pn
+            ny = ca * hy + sa * py / pn
+            nz = ca * hz + sa * pz / pn
+        nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+        nx /= nn
+        ny /= nn
+        nz /= nn
+        if not escaping:
+            speed[i] += (vt - speed[i]) * min(1.0, dt / speed_time)
+        heading[i, 0] = nx
+        heading[i, 1] = ny
+        heading[i, 2] = nz
+        vel[i, 0] = speed[i] * nx
+        vel[i, 1] = speed[i] * ny
+        vel[i, 2] = speed[i] * nz
+        pos[i, 0] += vel[i, 0] * dt
+        pos[i, 1] += vel[i, 1] * dt
+        pos[i, 2] += vel[i, 2] * dt
+        if escaping:
+            mode_out[i] = RAPID_START
+        elif m == TURN and ang > lim:
+            mode_out[i] = TURN
+        else:
+            mode_out[i] = STEADY
+
+
+class PointGroup:
+    """A species of point agents; the structure of arrays a swimming group has.
+
+    Parameters
+    ----------
+    name : str.   n : int.
+    length : float or (N,) m, body length (sets BL-scaled radii and the backbone).
+    speed : float or (N,) m/s, species cruising speed (``species.speed``).
+    turn_rate : float, deg/s, turning-rate limit (``species.turn_rate``).
+    role : "prey" | "predator".
+    position : (N, 3) m.   heading : (N, 3) unit (normalised here).
+    segments : int, backbone segments drawn (n+1 points).
+    escape_turn_rate : deg/s.   burst : speed multiple in a rapid start.
+    burst_time : s.   speed_time : s, relaxation of speed changes.
+    max_pitch : deg.
+
+    Attributes
+    ----------
+    position, velocity, heading : (N, 3).   yaw : (N,) rad.   alive : (N,) bool.
+    length, speed, cruise_speed : (N,).   backbone : (N, segments+1, 3) m, head first.
+    mode : (N,) int8, what each agent is doing.   commands : Commands.
+    """
+
+    body = "point"
+
+    def __init__(self, name: str, n: int, length=1.0, speed=0.6, turn_rate: float = 180.0, role: str = "prey",
+                 position: Optional[np.ndarray] = None, heading: Optional[np.ndarray] = None, segments: int = 8,
+                 escape_turn_rate: float = 700.0, burst: float = 3.0, burst_time: float = 0.5,
+                 speed_time: float = 0.5, max_pitch: float = 60.0):
+        self.name = name
+        self.role = role
+        self.n = int(n)
+        self.length = np.broadcast_to(np.asarray(length, float), (n,)).copy()
+        self.cruise_speed = np.broadcast_to(np.asarray(speed, float), (n,)).copy()
+        self.speed = self.cruise_speed.copy()
+        self.turn_rate = np.radians(turn_rate)
+        self.escape_turn_rate = np.radians(escape_turn_rate)
+        self.burst = float(burst)
+        self.burst_time = float(burst_time)
+        self.speed_time = float(speed_time)
+        self.max_pitch = np.radians(max_pitch)
+        self.segments = int(segments)
+        self.position = np.zeros((n, 3)) if position is None else np.array(position, float).reshape(n, 3)
+        h = np.tile([1.0, 0.0, 0.0], (n, 1)) if heading is None else np.array(heading, float).reshape(n, 3)
+        self.heading = h / np.linalg.norm(h, axis=1, keepdims=True)
+        self.velocity = self.heading * self.speed[:, None]
+        self.alive = np.ones(n, bool)
+        self.mode = np.zeros(n, np.int8)
+        self.commands = Commands.empty(n)
+        self._esc_timer = np.zeros(n)
+        self._esc_target = np.zeros(n)
+        self.yaw = np.zeros(n)
+        self.backbone = np.zeros((n, self.segments + 1, 3))
+        self._derive()
+
+    @classmethod
+    def scattered(cls, name: str, n: int, rng: np.random.Generator, radius: float, centre=(0.0, 0.0, 0.0),
+                  **kw) -> "PointGroup":
+        """Agents uniform in a ball of ``radius`` m with uniformly random headings."""
+        u = rng.standard_normal((n, 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        r = radius * rng.uniform(0.0, 1.0, n) ** (1.0 / 3.0)
+        h = rng.standard_normal((n, 3))
+        return cls(name, n, position=np.asarray(centre, float) + u * r[:, None], heading=h, **kw)
+
+    def _derive(self) -> None:
+        """Yaw and the straight backbone from position and heading."""
+        self.yaw = np.arctan2(self.heading[:, 1], self.heading[:, 0])
+        s = 0.5 - np.arange(self.segments + 1) / self.segments  # +½ head … −½ tail, in L
+        self.backbone = self.position[:, None, :] + (s[None, :, None] * self.length[:, None, None]) * self.heading[:, None, :]
+
+    def step(self, dt: float) -> None:
+        """Advance every agent by ``dt`` s following its commands."""
+        c = self.commands
+        _step(self.position, self.velocity, self.heading, self.speed, self.alive, self.mode,
+              self._esc_timer, self._esc_target,
+              np.asarray(c.mode, np.int8), np.asarray(c.speed, float), np.asarray(c.turn, float),
+              np.asarray(c.escape, float), np.asarray(c.climb, float), np.asarray(c.bias, float),
+              self.length, self.cruise_speed, self.turn_rate, self.escape_turn_rate, self.burst,
+              self.burst_time, self.speed_time, self.max_pitch, float(dt))
+        self._derive()
+
+    _STATE = ("position", "velocity", "heading", "speed", "_esc_timer", "_esc_target")
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Full state as float64 arrays (for checkpoints)."""
+        d = {k.lstrip("_"): np.array(getattr(self, k), np.float64) for k in self._STATE}
+        d["alive"] = self.alive.astype(np.float64)
+        d["mode"] = self.mode.astype(np.float64)
+        return d
+
+    def load_state(self, d: dict) -> None:
+        """Restore a :meth:`state_dict`."""
+        for k in self._STATE:
+            getattr(self, k)[...] = np.asarray(d[k.lstrip("_")], np.float64)
+        self.alive[...] = np.asarray(d["alive"]) > 0.5
+        self.mode[...] = np.asarray(d["mode"]).astype(np.int8)
+        self._derive()

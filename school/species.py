@@ -71,9 +71,9 @@ class Fins(Strict):
 # biology.md (Jayne & Lauder 1995; Webb 1971; Gillis 1998; Gupta et al. 2022).
 GAIT_DEFAULTS = {
     "anguilliform": (0.08, 0.65),
-    "subcarangiform": (0.08, 0.8),
-    "carangiform": (0.08, 1.0),
-    "thunniform": (0.07, 1.2),
+    "subcarangiform": (0.065, 0.8),
+    "carangiform": (0.065, 1.0),
+    "thunniform": (0.06, 1.2),
 }
 
 
@@ -103,16 +103,29 @@ class TurnShape(Strict):
 
 
 class RapidStartShape(Strict):
-    """The 'C' (or 'L') shape of stage 1 and the return stroke of stage 2."""
+    """The 'C' (or 'L') shape of stage 1 and the return of stage 2.
+
+    Stage 1 bends fast into the shape; stage 2 straightens more slowly while
+    the tail pushes against the water (the asymmetry is what turns the fish);
+    then the tail beats at the burst frequency. The bend grows with the
+    escape angle, from ``min_bend`` for a small one to ``bend`` for 180°.
+    """
 
     shape: Literal["C", "L"] = "C"
-    bend: float = Field(220.0, gt=0.0, le=720.0, description="deg, head-to-tail bend of stage 1")
+    bend: float = Field(160.0, gt=0.0, le=720.0, description="deg, head-to-tail bend for a 180° escape")
+    min_bend: float = Field(80.0, ge=0.0, le=720.0, description="deg, head-to-tail bend for a 0° escape")
     weights: Optional[list[float]] = Field(None, description="per-joint share of the bend, head first")
     stage1_time: float = Field(0.1, gt=0.0, le=5.0, description="s per m of body length")
-    stage2_time: float = Field(0.133, gt=0.0, le=5.0, description="s per m of body length")
-    return_stroke: float = Field(0.45, ge=0.0, le=1.0, description="stage-2 overshoot to the other side, share of bend")
-    burst_frequency: float = Field(12.0, gt=0.0, le=40.0, description="Hz, tail beat right after the start")
+    stage2_time: float = Field(0.2, gt=0.0, le=5.0, description="s per m of body length")
+    return_stroke: float = Field(0.0, ge=0.0, le=1.0, description="stage-2 overshoot to the other side, share of bend")
+    burst_frequency: float = Field(14.0, gt=0.0, le=40.0, description="Hz, tail beat right after the start")
     burst_time: float = Field(0.5, ge=0.0, le=10.0, description="s, decay of the burst toward the cruise command")
+
+    @model_validator(mode="after")
+    def _bends(self) -> "RapidStartShape":
+        if self.min_bend > self.bend:
+            raise ValueError("rapid_start.min_bend must not exceed rapid_start.bend")
+        return self
 
 
 class Hydro(Strict):
@@ -124,7 +137,7 @@ class Hydro(Strict):
     added_mass: β of m(u) = ¼πρ·depth(u)²·β.
     """
 
-    fin: float = Field(1.0, ge=0.0, le=20.0)
+    fin: float = Field(2.5, ge=0.0, le=20.0)
     skin_friction: float = Field(0.01, ge=0.0, le=1.0)
     cross_flow: float = Field(1.0, ge=0.0, le=10.0)
     added_mass: float = Field(1.0, ge=0.0, le=5.0)

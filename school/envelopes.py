@@ -1,0 +1,32 @@
+"""Amplitude envelopes A(s) of the travelling wave, one per propulsion mode.
+
+s = u/L from the head; every envelope is normalised to A(1) = 1 and is
+scaled by the tail half-amplitude. Shapes follow Gates' Table 1 (Blake 1983):
+
+- anguilliform: large over the whole body, rising non-linearly to the tail
+  (Gillis 1998: the front barely moves);
+- subcarangiform: rises over the posterior half;
+- carangiform: rises rapidly over the posterior third — the mackerel fit
+  A = 0.02 − 0.0825·s + 0.1625·s² of Borazjani & Sotiropoulos 2008, over 0.1;
+- thunniform: nearly rigid body, the motion concentrated at the peduncle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def envelope(propulsion: str, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return (A(s), dA/ds) for ``propulsion`` at positions ``s`` (any shape)."""
+    s = np.asarray(s, dtype=float)
+    if propulsion == "anguilliform":
+        k = 2.5
+        a = np.exp(k * (s - 1.0))
+        return a, k * a
+    if propulsion == "subcarangiform":
+        return 0.15 - 0.45 * s + 1.3 * s**2, -0.45 + 2.6 * s
+    if propulsion == "carangiform":
+        return 0.2 - 0.825 * s + 1.625 * s**2, -0.825 + 3.25 * s
+    if propulsion == "thunniform":
+        return 0.12 - 0.25 * s + 1.13 * s**4, -0.25 + 4.52 * s**3
+    raise ValueError(f"unknown propulsion mode {propulsion!r}")

@@ -1,0 +1,274 @@
+"""The simulation: groups of fish (one per species) stepped together.
+
+One step reads top to bottom, for each group:
+
+    commands ──▶ controllers (θ_i) ──▶ flexibility limit ──▶ kinematics (body-frame
+    backbone) ──▶ propulsion + integration (pose, velocities, world backbone)
+
+Example
+-------
+>>> from school import Body, Simulation
+>>> sim = Simulation(dt=0.002)
+>>> g = sim.add_group("mackerel", Body(), 1)
+>>> g.commands.frequency[:] = 5.0
+>>> for _ in range(1000):
+...     sim.step()
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import body as bodymod
+from . import controllers as ctlmod
+from .commands import MODE_NAMES, Commands
+from .dynamics import advance
+from .envelopes import envelope
+from .errors import NonFiniteStateError, UnstableSettingError
+from .species import Body
+
+EVENT_NAMES = ("turn_start", "rapid_start", "capture")
+
+
+def max_dt(body: Body, length: float | None = None, water_density: float = 1000.0) -> float:
+    """Largest stable physics step (s) for fish of ``body`` at ``length`` m.
+
+    The fluid forces are explicit: each is a damping of rate λ = (∂F/∂v)/M
+    on the rigid motion, and explicit Euler needs dt·λ < 2; we keep dt·λ ≤ 1.
+    The rates are taken at the fastest motion the body makes (the tail at the
+    largest frequency, or the rapid-start bend). The step must also resolve
+    the tail beat (20 steps a beat) and the rapid start (4 steps a stage).
+    """
+    L = float(length if length is not None else body.length)
+    t = bodymod.build_tables(body)
+    M = body.density * t.total_mass * L**3
+    Ma = water_density * t.added.sum() * L**3
+    # fastest lateral speed of the tail: wave at f_max, or the rapid-start bend
+    v_wave = 2 * np.pi * body.gait.max_frequency * body.amplitude * L * 1.5
+    # half the bend swings the tail half a body length; the smoothstep peaks at 1.5× its mean rate
+    v_bend = 1.5 * 0.5 * np.radians(body.rapid_start.bend) * 0.5 * L / (body.rapid_start.stage1_time * L)
+    v = max(v_wave, v_bend, 10.0 * L)
+    h = body.hydro
+    fin_area = sum(a for a, on in zip(t.fin_area, t.fin_planar) if on) * L**2
+    damp = 2 * h.fin * water_density * fin_area * v + water_density * h.cross_flow * t.depth.sum() * L**2 * v
+    lam_lin = damp / (M + Ma)
+    inertia = (body.density * t.mass + water_density * t.added) * L**3 * ((t.s_mid - 0.45) * L) ** 2
+    lam_yaw = damp * (0.55 * L) ** 2 / inertia.sum()
+    lam = max(lam_lin, lam_yaw)
+    dt_fluid = 1.0 / lam if lam > 0 else np.inf
+    dt_beat = 1.0 / (20.0 * body.gait.max_frequency)
+    dt_start = body.rapid_start.stage1_time * L / 4.0
+    return float(min(dt_fluid, dt_beat, dt_start))
+
+
+@dataclass
+class _SpeciesKernelData:
+    tables: bodymod.BodyTables
+    params: np.ndarray
+    env: np.ndarray
+    denv: np.ndarray
+    turn_w: np.ndarray
+    rs_w: np.ndarray
+    hydro: np.ndarray
+    flex: float
+
+
+def _kernel_data(body: Body) -> _SpeciesKernelData:
+    t = bodymod.build_tables(body)
+    n = body.segments
+    env, denv = envelope(body.propulsion, t.s_mid)
+
+    def joints(weights, default_shape):
+        w = np.asarray(weights, float) if weights is not None else bodymod.bend_weights(n, default_shape)
+        return np.concatenate([[0.0], w / w.sum()])
+
+    return _SpeciesKernelData(
+        tables=t,
+        params=ctlmod.species_parameters(body),
+        env=env,
+        denv=denv,
+        turn_w=joints(body.turn.weights, "C"),
+        rs_w=joints(body.rapid_start.weights, body.rapid_start.shape),
+        hydro=np.array([body.hydro.fin, body.hydro.skin_friction, body.hydro.cross_flow]),
+        flex=np.radians(body.flexibility),
+    )
+
+
+class Group:
+    """All fish of one species: a structure of arrays, one row per fish.
+
+    State (float64 unless noted; N fish, n segments):
+    position (N,3) m, centre of mass · velocity (N,3) m/s · heading (N,3) unit
+    body-frame forward axis · yaw, pitch (N,) rad · backbone (N,n+1,3) m, head
+    first · theta (N,n) rad · mode (N,) int8 · alive (N,) bool · length (N,) m.
+    Internal: shape (N,n+1,2) body frame m, shape_rate (N,n+1,2) m/s,
+    momentum (N,2), spin (N,), q (N,3) planar velocities, ctl (N,NCTL).
+    """
+
+    STATE = ("position", "velocity", "heading", "yaw", "pitch", "backbone", "theta", "alive", "length",
+             "shape", "shape_rate", "momentum", "spin", "q", "ctl")
+
+    def __init__(self, sim: "Simulation", index: int, name: str, body: Body, count: int, position, yaw, pitch,
+                 speed, length, phase, role: str):
+        self.sim, self.index, self.name, self.body, self.role = sim, index, name, body, role
+        self.kind = "swimmer"
+        self.k = _kernel_data(body)
+        N, n = int(count), body.segments
+        self.n = N
+        f64 = np.float64
+        self.length = np.broadcast_to(np.asarray(body.length if length is None else length, f64), (N,)).copy()
+        self.position = np.zeros((N, 3)) if position is None else np.array(position, f64).reshape(N, 3)
+        self.yaw = np.broadcast_to(np.asarray(0.0 if yaw is None else yaw, f64), (N,)).copy()
+        self.pitch = np.broadcast_to(np.asarray(0.0 if pitch is None else pitch, f64), (N,)).copy()
+        self.alive = np.ones(N, bool)
+        self.theta = np.zeros((N, n))
+        self.shape = np.zeros((N, n + 1, 2))
+        self.shape_new = np.zeros((N, n + 1, 2))
+        self.shape_rate = np.zeros((N, n + 1, 2))
+        self.backbone = np.zeros((N, n + 1, 3))
+        self.velocity = np.zeros((N, 3))
+        self.heading = np.zeros((N, 3))
+        self.q = np.zeros((N, 3))
+        self.momentum = np.zeros((N, 2))
+        self.spin = np.zeros(N)
+        self.ctl = np.zeros((N, ctlmod.NCTL))
+        self.ctl[:, ctlmod.WAVE] = 1.0
+        self.ctl[:, ctlmod.PHASE] = 0.0 if phase is None else np.broadcast_to(phase, (N,))
+        self.event_kind = np.full(N, -1, np.int8)
+        self.event_value = np.zeros(N)
+        self.commands = Commands.empty(N, frequency=0.0)
+        bodymod.shapes(self.theta, self.length, self.k.tables.mass, self.k.tables.rest, self.shape)
+        v0 = np.broadcast_to(np.asarray(0.0 if speed is None else speed, f64), (N,))
+        self._set_rigid_velocity(v0)
+        self._outputs()
+
+    # -- state -------------------------------------------------------------
+    @property
+    def mode(self) -> np.ndarray:
+        """Current swim mode per fish, int8 codes of :data:`school.commands.MODE_NAMES`."""
+        return self.ctl[:, ctlmod.MODE].astype(np.int8)
+
+    @property
+    def surge(self) -> np.ndarray:
+        """Forward speed along the heading, m/s (N,)."""
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        return c * self.q[:, 0] + s * self.q[:, 1]
+
+    def _set_rigid_velocity(self, speed):
+        """Start at ``speed`` m/s along the heading, shape at rest.
+
+        A straight body in surge entrains no fluid (the added mass is lateral
+        only), so the momentum is the body's alone.
+        """
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        self.q[:, 0], self.q[:, 1], self.q[:, 2] = speed * c, speed * s, 0.0
+        m = self.body.density * self.k.tables.total_mass * self.length**3
+        self.momentum[:, 0] = m * self.q[:, 0]
+        self.momentum[:, 1] = m * self.q[:, 1]
+        self.spin[:] = 0.0
+
+    def _outputs(self):
+        """World backbone, heading and velocity from the body-frame state (no time advance)."""
+        cy, sy = np.cos(self.yaw), np.sin(self.yaw)
+        cp, sp = np.cos(self.pitch), np.sin(self.pitch)
+        f = np.stack([cp * cy, cp * sy, sp], axis=1)
+        lat = np.stack([-sy, cy, np.zeros_like(sy)], axis=1)
+        self.heading[:] = f
+        surge = cy * self.q[:, 0] + sy * self.q[:, 1]
+        sway = -sy * self.q[:, 0] + cy * self.q[:, 1]
+        self.velocity[:] = surge[:, None] * f + sway[:, None] * lat
+        self.backbone[:] = (self.position[:, None, :] + self.shape[..., 0:1] * f[:, None, :]
+                            + self.shape[..., 1:2] * lat[:, None, :])
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {k: np.array(getattr(self, k), copy=True) for k in self.STATE}
+
+    def load_state(self, d: dict[str, np.ndarray]) -> None:
+        for k in self.STATE:
+            getattr(self, k)[...] = d[k]
+
+    # -- one step ----------------------------------------------------------
+    def step(self, dt: float) -> None:
+        k, t, c = self.k, self.k.tables, self.commands
+        ctlmod.control(self.ctl, self.theta, self.yaw, self.pitch, self.surge, self.length, self.alive,
+                       c.mode, c.speed, c.frequency, c.turn, c.escape, c.climb, c.strength, c.bias,
+                       k.params, k.env, k.denv, t.s_mid, k.turn_w, k.rs_w, dt,
+                       self.event_kind, self.event_value)
+        bodymod.enforce_flexibility(self.theta, k.flex)
+        bodymod.shapes(self.theta, self.length, t.mass, t.rest, self.shape_new)
+        advance(self.shape, self.shape_new, self.shape_rate, self.momentum, self.spin, self.q, self.yaw, self.pitch,
+                self.position, self.velocity, self.heading, self.backbone, self.length,
+                self.sim.water_density, self.body.density, t.mass, t.added, t.depth, t.wet,
+                t.fin_seg, t.fin_frac, t.fin_area, t.fin_planar, k.hydro, dt)
+
+    def check_finite(self, time: float) -> None:
+        bad = ~(np.isfinite(self.position).all(axis=1) & np.isfinite(self.q).all(axis=1))
+        if bad.any():
+            raise NonFiniteStateError(self.name, int(np.flatnonzero(bad)[0]), time)
+
+
+class Simulation:
+    """Groups of swimming fish in one body of water, stepped at a fixed dt (s)."""
+
+    def __init__(self, dt: float = 0.002, water_density: float = 1000.0):
+        if not dt > 0:
+            raise UnstableSettingError(f"simulation.dt: must be > 0 (got {dt})")
+        if water_density < 0:
+            raise UnstableSettingError(f"world.water_density: must be >= 0 (got {water_density})")
+        self.dt = float(dt)
+        self.water_density = float(water_density)
+        self.groups: list = []
+        self.step_index = 0
+
+    @property
+    def time(self) -> float:
+        return self.step_index * self.dt
+
+    def max_dt(self, body: Body, length: float | None = None) -> float:
+        return max_dt(body, length, self.water_density)
+
+    def add_group(self, name: str, body: Body, count: int, position=None, yaw=None, pitch=None, speed=None,
+                  length=None, phase=None, role: str = "prey") -> Group:
+        """Add ``count`` fish of ``body``; arrays are (N,3) m, (N,) rad, (N,) m/s, (N,) m."""
+        lengths = np.atleast_1d(body.length if length is None else length)
+        for L in (lengths.min(), lengths.max()) if lengths.size else ():
+            limit = self.max_dt(body, float(L))
+            if self.dt > limit:
+                raise UnstableSettingError(
+                    f"simulation.dt: {self.dt:g} s is too large for species {name!r} at length {L:g} m "
+                    f"(allowed: dt <= {limit:.4g} s)"
+                )
+        g = Group(self, len(self.groups), name, body, count, position, yaw, pitch, speed, length, phase, role)
+        self.groups.append(g)
+        return g
+
+    def group(self, name: str):
+        for g in self.groups:
+            if g.name == name:
+                return g
+        raise KeyError(name)
+
+    def step(self) -> None:
+        """Advance every group by one dt."""
+        for g in self.groups:  # a loop over species, not fish
+            g.step(self.dt)
+        self.step_index += 1
+        for g in self.groups:
+            g.check_finite(self.time)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        d = {"step_index": np.array(self.step_index)}
+        for g in self.groups:
+            for k, v in g.state_dict().items():
+                d[f"{g.name}/{k}"] = v
+        return d
+
+    def load_state(self, d: dict[str, np.ndarray]) -> None:
+        self.step_index = int(d["step_index"])
+        for g in self.groups:
+            g.load_state({k: d[f"{g.name}/{k}"] for k in g.STATE})
+
+
+__all__ = ["Simulation", "Group", "EVENT_NAMES", "MODE_NAMES", "max_dt"]

@@ -30,16 +30,20 @@ from .errors import NonFiniteStateError, UnstableSettingError
 from .species import Body
 
 EVENT_NAMES = ("turn_start", "rapid_start", "capture")
+FLUID_MARGIN = 12.0  # allowed dt·λ of the explicit fluid damping; blow-up measured at ≈ 23
 
 
 def max_dt(body: Body, length: float | None = None, water_density: float = 1000.0) -> float:
     """Largest stable physics step (s) for fish of ``body`` at ``length`` m.
 
     The fluid forces are explicit: each is a damping of rate λ = (∂F/∂v)/M
-    on the rigid motion, and explicit Euler needs dt·λ < 2; we keep dt·λ ≤ 1.
-    The rates are taken at the fastest motion the body makes (the tail at the
-    largest frequency, or the rapid-start bend). The step must also resolve
-    the tail beat (20 steps a beat) and the rapid start (4 steps a stage).
+    on the rigid motion, estimated here at the fastest motion the body makes
+    (the tail at the largest frequency, or the rapid-start bend). That
+    estimate is pessimistic: ``scripts/stability.py`` finds the first
+    blow-up at dt·λ ≈ 23 for L = 0.03–0.3 m (14 Hz beat, then a 180° rapid
+    start), so we allow dt·λ ≤ ``FLUID_MARGIN`` = 12, about half of it. The
+    step must also resolve the tail beat (20 steps a beat) and the rapid
+    start (4 steps a stage).
     """
     L = float(length if length is not None else body.length)
     t = bodymod.build_tables(body)
@@ -57,7 +61,7 @@ def max_dt(body: Body, length: float | None = None, water_density: float = 1000.
     inertia = (body.density * t.mass + water_density * t.added) * L**3 * ((t.s_mid - 0.45) * L) ** 2
     lam_yaw = damp * (0.55 * L) ** 2 / inertia.sum()
     lam = max(lam_lin, lam_yaw)
-    dt_fluid = 1.0 / lam if lam > 0 else np.inf
+    dt_fluid = FLUID_MARGIN / lam if lam > 0 else np.inf
     dt_beat = 1.0 / (20.0 * body.gait.max_frequency)
     dt_start = body.rapid_start.stage1_time * L / 4.0
     return float(min(dt_fluid, dt_beat, dt_start))

@@ -25,19 +25,19 @@ from numba import njit, prange
 from .commands import RAPID_START, STEADY, TURN
 
 # ctl columns
-PHASE, FREQ, AMP, SPEED_I, MODE, STAGE, T, T_END, B0, B1, W0, W1, TARGET, STROKES, BURST, BIAS, BEND, WAVE, SIDE, YAW0 = range(20)
-NCTL = 20
+(PHASE, FREQ, AMP, SPEED_I, MODE, STAGE, T, T_END, B0, B1, W0, W1, TARGET, STROKES, BURST, BIAS, BEND, WAVE, SIDE, YAW0,
+ YAW_SUM, YAW_N) = range(22)
+NCTL = 22
 
 # species parameter vector
 (P_AMP, P_LAMBDA, P_FMAX, P_FRATE, P_ATIME, P_SLIP, P_SGAIN, P_MAXBIAS, P_TBEND, P_TBT, P_TST, P_TTOL, P_TWAVE,
- P_RBEND, P_RS1, P_RS2, P_RRET, P_RBURST, P_RBT, P_MAXPITCH, P_PRATE, P_RMIN) = range(22)
-NPAR = 22
+ P_RBEND, P_RS1, P_RS2, P_RRET, P_RBURST, P_RBT, P_MAXPITCH, P_PRATE, P_RMIN, P_TRECOIL, P_RBAMP) = range(24)
+NPAR = 24
 
 EVENT_NONE, EVENT_TURN, EVENT_RAPID = -1, 0, 1
 
 MAX_STROKES = 6
 TURN_FULL = np.pi / 2  # heading error that calls for a full-strength bend
-UNBEND_WIDTH = 1e6  # length (in L) of the unbending front of a rapid start's stage 2
 
 
 def species_parameters(body) -> np.ndarray:
@@ -57,6 +57,7 @@ def species_parameters(body) -> np.ndarray:
     p[P_TST] = t.straighten_time
     p[P_TTOL] = np.radians(t.tolerance)
     p[P_TWAVE] = t.wave
+    p[P_TRECOIL] = t.recoil
     p[P_RBEND] = np.radians(r.bend)
     p[P_RMIN] = r.min_bend / r.bend
     p[P_RS1] = r.stage1_time
@@ -64,6 +65,7 @@ def species_parameters(body) -> np.ndarray:
     p[P_RRET] = r.return_stroke
     p[P_RBURST] = r.burst_frequency
     p[P_RBT] = r.burst_time
+    p[P_RBAMP] = r.burst_amplitude
     p[P_MAXPITCH] = np.radians(c.max_pitch)
     p[P_PRATE] = np.radians(c.pitch_rate)
     return p
@@ -167,28 +169,41 @@ def control(ctl, theta, yaw, pitch, surge, length, alive,
             done = c[T] >= c[T_END]
             stage = int(c[STAGE])
             if mode == TURN:
+                # Stages: 1 bend, 2 hold, 3 straighten, 4 settle for one beat.
                 err = _wrap(c[TARGET] - yaw[f])
                 if stage == 1 and done:
                     c[STAGE] = 2.0  # hold the bend until the heading is nearly reached
                     _ramp(c, 1e9, c[BEND], c[WAVE])
                     c[YAW0] = yaw[f]
                 elif stage == 2:
-                    # Straighten when the remaining error is what straightening will still turn
-                    # (about half the present yaw rate times the ramp), or when no progress is made.
+                    # Straightening gives back part of the bend's heading (recoil), so
+                    # hold the bend until the heading is past the target by that much.
                     rate = (yaw[f] - c[YAW0]) / dt
                     c[YAW0] = yaw[f]
                     t_st = p[P_TST] * L * max(abs(c[BEND]), 0.3)
-                    overshoot = err * c[SIDE] <= 0.5 * abs(rate) * t_st
+                    reached = err * c[SIDE] <= -p[P_TRECOIL] * abs(c[BEND]) * p[P_TBEND]
                     stalled = c[T] > 8.0 * p[P_TBT] * L and abs(rate) * t_st < 0.2 * abs(err)
-                    if overshoot or stalled or c[T] > 40.0 * p[P_TBT] * L:
+                    if reached or stalled or c[T] > 40.0 * p[P_TBT] * L:
                         c[STAGE] = 3.0
                         _ramp(c, t_st, 0.0, 1.0)
                 elif stage == 3 and done:
-                    if abs(err) > p[P_TTOL] and c[STROKES] < MAX_STROKES:
-                        _start_stroke(c, err, c_strength[f], p, L)
-                    else:
-                        c[MODE] = STEADY
-                        c[STAGE] = 0.0
+                    # Judge the heading by its mean over one tail beat (the beat swings
+                    # the yaw by several degrees), after one beat to let the recoil pass.
+                    c[STAGE] = 4.0
+                    c[YAW_SUM] = 0.0
+                    c[YAW_N] = 0.0
+                    _ramp(c, 2.0 / max(c[FREQ], 1.0), 0.0, 1.0)
+                elif stage == 4:
+                    if c[T] >= 0.5 * c[T_END]:
+                        c[YAW_SUM] += yaw[f]
+                        c[YAW_N] += 1.0
+                    if done:
+                        err = _wrap(c[TARGET] - c[YAW_SUM] / c[YAW_N])
+                        if abs(err) > p[P_TTOL] and c[STROKES] < MAX_STROKES:
+                            _start_stroke(c, err, c_strength[f], p, L)
+                        else:
+                            c[MODE] = STEADY
+                            c[STAGE] = 0.0
             else:  # rapid start: 1 bend into the C, 2 return stroke, 3 recover into the burst
                 if done and stage == 1:
                     c[STAGE] = 2.0
@@ -246,25 +261,18 @@ def control(ctl, theta, yaw, pitch, surge, length, alive,
         pitch[f] += min(max(climb - pitch[f], -dp), dp)
 
         # --- angles: the wave plus the bend accumulated joint by joint
-        a = c[AMP] * c[WAVE] * p[P_AMP]
+        a = c[AMP] * c[WAVE] * p[P_AMP] * (1.0 + (p[P_RBAMP] - 1.0) * c[BURST])
         if mode == RAPID_START:
             w_joint = rs_w
             bend = p[P_RBEND]
         else:
             w_joint = turn_w
             bend = p[P_TBEND]
-        # Stage 2 of a rapid start unbends as a wave from head to tail, so the
-        # return stroke does not retrace stage 1 and the turn is kept.
-        travelling = mode == RAPID_START and int(c[STAGE]) == 2
-        x = c[T] / c[T_END] if travelling else 0.0
         ph = c[PHASE]
         acc = 0.0
         for i in range(n):
             if i > 0:
-                share = c[BEND]
-                if travelling:
-                    share = c[B0] + (c[B1] - c[B0]) * _smooth((x * (1.0 + UNBEND_WIDTH) - i / n) / UNBEND_WIDTH)
-                acc += bend * share * w_joint[i]
+                acc += bend * c[BEND] * w_joint[i]
             arg = k_wave * s_mid[i] - ph
             slope = a * (denv[i] * np.sin(arg) + env[i] * k_wave * np.cos(arg))
             theta[f, i] = np.arctan(slope) + acc + c[BIAS] * s_mid[i]

@@ -65,3 +65,153 @@ def steady_swim(frequency: float = 5.0, length: float = 0.3, propulsion: str = "
     v_wave = body.wavelength * length * frequency
     return SteadySwim(u, frequency * a_tail / u if u > 0 else np.inf, u / v_wave if v_wave > 0 else 0.0,
                       a_tail, a_head, t, surge, yaw)
+
+
+@dataclass
+class Track:
+    """Time series of one fish, sampled every step. SI units, angles rad."""
+
+    time: np.ndarray      # (T,) s
+    position: np.ndarray  # (T,3) m, centre of mass
+    velocity: np.ndarray  # (T,3) m/s
+    yaw: np.ndarray       # (T,) rad, continuous (never wrapped)
+    mode: np.ndarray      # (T,) int8
+    stage: np.ndarray     # (T,) controller stage of the manoeuvre
+    max_joint: float      # largest angle between adjacent segments seen, rad
+
+    @property
+    def speed(self) -> np.ndarray:
+        return np.linalg.norm(self.velocity, axis=1)
+
+
+def record(sim: Simulation, group, steps: int, fish: int = 0, before=None) -> Track:
+    """Step ``sim`` ``steps`` times and record fish ``fish`` of ``group``.
+
+    ``before(i)`` is called ahead of step i, to change commands mid-run.
+    """
+    from .controllers import STAGE
+
+    t = np.empty(steps)
+    pos, vel = np.empty((steps, 3)), np.empty((steps, 3))
+    yaw, stage = np.empty(steps), np.empty(steps)
+    mode = np.empty(steps, np.int8)
+    joint = 0.0
+    for i in range(steps):
+        if before is not None:
+            before(i)
+        sim.step()
+        t[i] = sim.time
+        pos[i], vel[i], yaw[i] = group.position[fish], group.velocity[fish], group.yaw[fish]
+        mode[i], stage[i] = group.mode[fish], group.ctl[fish, STAGE]
+        joint = max(joint, float(np.abs(np.diff(group.theta, axis=1)).max()))
+    return Track(t, pos, vel, yaw, mode, stage, joint)
+
+
+def beat_mean(x: np.ndarray, dt: float, frequency: float, beats: int = 2) -> float:
+    """Mean of the last ``beats`` whole tail beats of ``x`` (removes the beat's wobble)."""
+    k = max(1, int(round(beats / (frequency * dt))))
+    return float(np.mean(x[-k:]))
+
+
+def smooth_path(points: np.ndarray, window: int) -> np.ndarray:
+    """Moving average of ``points`` (T,k) over ``window`` samples, edges shortened."""
+    window = max(1, int(window))
+    kernel = np.ones(window) / window
+    pad = window // 2
+    p = np.pad(points, ((pad, window - 1 - pad), (0, 0)), mode="edge")
+    return np.stack([np.convolve(p[:, j], kernel, mode="valid") for j in range(points.shape[1])], axis=1)
+
+
+def min_turn_radius(track: Track, dt: float, frequency: float, start: int, end: int) -> float:
+    """Smallest radius of curvature of the centre-of-mass path between steps
+    ``start`` and ``end``, after averaging out the tail beat's recoil."""
+    xy = smooth_path(track.position[:, :2], round(1.0 / (frequency * dt)))
+    v = np.gradient(xy, dt, axis=0)
+    a = np.gradient(v, dt, axis=0)
+    speed = np.linalg.norm(v, axis=1)
+    cross = np.abs(v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0])
+    r = speed**3 / np.maximum(cross, 1e-12)
+    return float(r[start:end].min())
+
+
+def _cruising(length: float, frequency: float, dt: float, cruise: float, body: Body | None):
+    body = body or Body(length=length)
+    sim = Simulation(dt=dt)
+    g = sim.add_group("fish", body, 1, length=length)
+    g.commands.frequency[:] = frequency
+    warm = record(sim, g, int(round(cruise / dt)))
+    return sim, g, warm
+
+
+@dataclass
+class Turn:
+    """Result of :func:`turn`."""
+
+    heading_change: float  # rad, beat-averaged, after the fish settles
+    duration: float        # s from command to the return to steady swimming
+    min_radius: float      # m, of the beat-averaged centre-of-mass path
+    max_joint: float       # rad
+    track: Track
+
+
+def turn(angle: float, frequency: float = 4.0, strength: float = 1.0, length: float = 0.3,
+         dt: float = 0.002, cruise: float = 2.0, settle: float = 1.0, body: Body | None = None,
+         timeout: float = 6.0) -> Turn:
+    """Cruise at ``frequency`` Hz, command a turn of ``angle`` rad, measure it."""
+    from .commands import STEADY, TURN
+
+    sim, g, warm = _cruising(length, frequency, dt, cruise, body)
+    yaw0 = beat_mean(warm.yaw, dt, frequency)
+
+    def command(i):
+        g.commands.mode[:] = TURN if i == 0 else STEADY
+        g.commands.turn[:], g.commands.strength[:] = angle, strength
+
+    tr = record(sim, g, int(round(timeout / dt)), before=command)
+    back = np.flatnonzero(tr.mode == STEADY)
+    end = int(back[0]) if back.size else len(tr.time) - 1
+    after = record(sim, g, int(round(settle / dt)))
+    change = beat_mean(after.yaw, dt, frequency) - yaw0
+    return Turn(change, tr.time[end] - tr.time[0] + dt, min_turn_radius(tr, dt, frequency, 0, max(end, 2)),
+                max(tr.max_joint, after.max_joint), tr)
+
+
+@dataclass
+class RapidStart:
+    """Result of :func:`rapid_start`."""
+
+    peak_acceleration: float  # m/s², of the centre of mass along its path
+    speed_at: float           # m/s, 0.2 s (or ``at``) after the command
+    stage_time: float         # s, stages 1 + 2
+    heading_change: float     # rad, beat-averaged, after the fish settles
+    peak_turn_rate: float     # rad/s, beat-scale smoothed
+    max_joint: float          # rad
+    track: Track
+
+
+def rapid_start(angle: float, frequency: float = 3.0, length: float = 0.3, dt: float = 0.002,
+                cruise: float = 2.0, at: float = 0.2, settle: float = 2.5, body: Body | None = None) -> RapidStart:
+    """Cruise, then command a rapid start toward yaw + ``angle`` rad, measure it."""
+    from .commands import RAPID_START, STEADY
+    from .controllers import FREQ
+
+    sim, g, warm = _cruising(length, frequency, dt, cruise, body)
+    yaw0 = beat_mean(warm.yaw, dt, frequency)
+    target = float(g.yaw[0]) + angle
+
+    def command(i):
+        g.commands.mode[:] = RAPID_START if i == 0 else STEADY
+        g.commands.escape[:] = target
+
+    tr = record(sim, g, int(round(settle / dt)), before=command)
+    speed = tr.speed
+    # 5 ms smoothing: the step is 2 ms, high-speed films resolve ~1–4 ms
+    accel = np.gradient(smooth_path(speed[:, None], round(0.005 / dt))[:, 0], dt)
+    k_at = int(round(at / dt)) - 1
+    in_stages = np.flatnonzero((tr.mode == RAPID_START) & ((tr.stage == 1) | (tr.stage == 2)))
+    stage_time = (in_stages[-1] + 1) * dt if in_stages.size else 0.0
+    rate = np.gradient(smooth_path(tr.yaw[:, None], round(0.01 / dt))[:, 0], dt)
+    f_end = float(g.ctl[0, FREQ])  # the beat the fish settles at
+    yaw_end = beat_mean(tr.yaw, dt, max(f_end, frequency))
+    return RapidStart(float(accel[: k_at + 1].max()), float(speed[k_at]), float(stage_time), yaw_end - yaw0,
+                      float(np.abs(rate[: k_at + 1]).max()), tr.max_joint, tr)

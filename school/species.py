@@ -100,6 +100,8 @@ class TurnShape(Strict):
     straighten_time: float = Field(0.7, gt=0.0, le=10.0, description="s per m of body length to straighten")
     tolerance: float = Field(5.0, gt=0.0, le=90.0, description="deg, heading error at which a turn ends")
     wave: float = Field(0.5, ge=0.0, le=1.0, description="share of the travelling wave kept during a turn")
+    recoil: float = Field(0.17, ge=0.0, le=1.0,
+                          description="share of the bend angle given back on straightening; the turn holds on for it")
 
 
 class RapidStartShape(Strict):
@@ -112,13 +114,14 @@ class RapidStartShape(Strict):
     """
 
     shape: Literal["C", "L"] = "C"
-    bend: float = Field(160.0, gt=0.0, le=720.0, description="deg, head-to-tail bend for a 180° escape")
-    min_bend: float = Field(80.0, ge=0.0, le=720.0, description="deg, head-to-tail bend for a 0° escape")
+    bend: float = Field(220.0, gt=0.0, le=720.0, description="deg, head-to-tail bend for a 180° escape")
+    min_bend: float = Field(120.0, ge=0.0, le=720.0, description="deg, head-to-tail bend for a 0° escape")
     weights: Optional[list[float]] = Field(None, description="per-joint share of the bend, head first")
     stage1_time: float = Field(0.1, gt=0.0, le=5.0, description="s per m of body length")
     stage2_time: float = Field(0.2, gt=0.0, le=5.0, description="s per m of body length")
-    return_stroke: float = Field(0.0, ge=0.0, le=1.0, description="stage-2 overshoot to the other side, share of bend")
+    return_stroke: float = Field(0.4, ge=0.0, le=1.0, description="stage-2 overshoot to the other side, share of bend")
     burst_frequency: float = Field(14.0, gt=0.0, le=40.0, description="Hz, tail beat right after the start")
+    burst_amplitude: float = Field(1.6, ge=0.5, le=4.0, description="tail amplitude of the burst, times the gait's")
     burst_time: float = Field(0.5, ge=0.0, le=10.0, description="s, decay of the burst toward the cruise command")
 
     @model_validator(mode="after")

@@ -3,18 +3,21 @@
 Whole-array numpy, per group:
 
 * heading error e = wrap(yaw(desired) − yaw), climb = pitch(desired) (capped);
-* |e| < ``turn_threshold`` → ``STEADY`` at the target speed with a gentle
-  curvature ``bias = clip(bias_gain·e, ±max_bias)`` (1/L);
+* |e| < ``turn_threshold`` → ``STEADY`` at the target speed u with the
+  gentle curvature that closes e in ``steer_time`` s (yaw rate e/steer_time,
+  so ``bias = e·L/(u·steer_time)`` in 1/L, clipped to ``max_bias``);
 * otherwise → ``TURN`` by ``turn = e`` with strength ``|e|/strength_angle``
-  (≥ ``min_strength``), and a full bias toward the turn for when it ends;
+  (≥ ``min_strength``) and the same bias, for when the turn ends;
 * a predator closer (as perceived) than ``startle`` BL, outside the fish's
   refractory period → ``RAPID_START`` to the absolute yaw ``escape``, at an
   angle of ``escape_angle`` (90°–180°) from the threat, on the side away from
   it, in ``escape_away`` of the escapes; the rest at 30°–90° (biology.md:
   Domenici et al. 2011, "mostly 90°–180° from the stimulus").
 
-Per-fish variation (speed and gait jitter, tail-beat phase) lives in
-:class:`ArbiterState`, drawn once from the run's Generator.
+Per-fish variation of the preferred speed (so also of the tail-beat
+frequency the speed controller picks) lives in :class:`ArbiterState`, drawn
+once from the run's Generator; each fish's tail-beat phase is drawn by the
+scenario when the bodies are built.
 """
 
 from __future__ import annotations
@@ -38,22 +41,17 @@ class ArbiterState:
     """Per-fish arbiter state of one group, shapes (N,).
 
     last_escape : s, time of the last rapid start (−inf: never).
-    speed_factor : preferred-speed multiplier (1 + jitter).
-    gait_factor : tail-beat frequency multiplier (1 + jitter).
-    phase : rad, tail-beat phase offset for the body layer.
+    speed_factor : preferred-speed multiplier (1 + jitter), within 0.5–1.5.
     """
 
     last_escape: np.ndarray
     speed_factor: np.ndarray
-    gait_factor: np.ndarray
-    phase: np.ndarray
 
     @classmethod
     def draw(cls, n: int, cfg, rng: np.random.Generator) -> "ArbiterState":
         """Seeded per-fish jitter; ``cfg`` is an ArbiterConfig."""
         sf = np.clip(1.0 + cfg.speed_jitter * rng.standard_normal(n), 0.5, 1.5)
-        gf = np.clip(1.0 + cfg.gait_jitter * rng.standard_normal(n), 0.5, 1.5)
-        return cls(np.full(n, -np.inf), sf, gf, rng.uniform(0.0, 2.0 * np.pi, n))
+        return cls(np.full(n, -np.inf), sf)
 
 
 def escape_yaw(yaw: np.ndarray, threat_yaw: np.ndarray, u_angle: np.ndarray, u_away: np.ndarray, cfg) -> np.ndarray:
@@ -83,9 +81,9 @@ def arbitrate(
     threat_dist: np.ndarray | None = None,
     threat_yaw: np.ndarray | None = None,
     uniforms: np.ndarray | None = None,
-    base_frequency: np.ndarray | None = None,
     speed_range: tuple | None = None,
     can_startle: bool = True,
+    steer_time: float = 0.1,
 ) -> np.ndarray:
     """Write commands for the fish ``rows`` of a group; return who rapid-starts.
 
@@ -99,10 +97,10 @@ def arbitrate(
     threat_dist : (K,) m, perceived distance of the nearest predator (inf: none).
     threat_yaw : (K,) rad, yaw of the direction to it.
     uniforms : (K, 2) uniforms on [0, 1) for the escape spread.
-    base_frequency : (K,) Hz, un-jittered tail-beat frequency.
     speed_range : ((K,), (K,)) m/s, bounds of the target speed
         (default ``cfg.min_speed``–``cfg.max_speed`` BL/s).
     can_startle : predators pass False.
+    steer_time : s, used when ``cfg.steer_time`` is None (the behaviour period).
 
     Returns
     -------
@@ -118,7 +116,8 @@ def arbitrate(
     big = np.abs(err) >= np.radians(cfg.turn_threshold)
     big &= err != 0.0
     mode = np.where(big, TURN, STEADY).astype(np.int8)
-    bias = np.where(big, np.sign(err) * cfg.max_bias, np.clip(cfg.bias_gain * err, -cfg.max_bias, cfg.max_bias))
+    t_s = cfg.steer_time if cfg.steer_time is not None else steer_time
+    bias = np.clip(err * length / (np.maximum(speed, 1e-9) * t_s), -cfg.max_bias, cfg.max_bias)
     strength = np.where(big, np.clip(np.abs(err) / np.radians(cfg.strength_angle), cfg.min_strength, 1.0), 1.0)
     escape = commands.escape[rows].copy()
 
@@ -139,6 +138,4 @@ def arbitrate(
     commands.bias[rows] = bias
     commands.strength[rows] = strength
     commands.escape[rows] = escape
-    if base_frequency is not None:
-        commands.frequency[rows] = base_frequency * state.gait_factor[rows]
     return rapid

@@ -2,20 +2,22 @@
 
 Lengths are in body lengths (BL) of the fish that applies the rule, speeds
 in BL/s, angles in degrees, times in seconds, unless a name or description
-says otherwise. World geometry (``[behaviour.world]``) is in metres.
+says otherwise. The geometry the rules avoid (bounds and sphere obstacles)
+is the scenario's ``[world]`` table, in metres (:meth:`World.from_scenario`).
 
-A species may carry its own ``behaviour`` sub-table (:class:`SpeciesBehaviour`)
-with the keys ``model``, ``reynolds``, ``couzin``, ``arbiter``, ``predator``;
-the keys it sets override the global ones, key by key
-(:meth:`BehaviourConfig.for_species`).
+A species may get its own parameters under ``[behaviour.species.<name>]``
+(:class:`SpeciesBehaviour`) with the keys ``model``, ``reynolds``,
+``couzin``, ``arbiter``, ``predator``, ``point``; the keys it sets override
+the global ones, key by key (:meth:`BehaviourConfig.for_species`).
 
 Example
 -------
 >>> cfg = BehaviourConfig.model_validate({"model": "couzin", "couzin": {"orientation_width": 2}})
 >>> cfg.couzin.repulsion, cfg.couzin.field_of_view
 (1.0, 270.0)
->>> own = SpeciesBehaviour.model_validate({"couzin": {"noise": 0.1}})
->>> cfg.for_species(own).couzin.noise, cfg.for_species(own).couzin.orientation_width
+>>> cfg = BehaviourConfig.model_validate({"model": "couzin", "couzin": {"orientation_width": 2},
+...                                       "species": {"sprat": {"couzin": {"noise": 0.1}}}})
+>>> cfg.for_species("sprat").couzin.noise, cfg.for_species("sprat").couzin.orientation_width
 (0.1, 2.0)
 """
 
@@ -30,6 +32,7 @@ from school.species import Strict
 __all__ = [
     "BehaviourConfig", "SpeciesBehaviour", "PointAgent", "World", "Sphere", "Box",
     "ReynoldsConfig", "CouzinConfig", "ArbiterConfig", "PredatorConfig", "NeighbourConfig",
+    "cross_check",
 ]
 
 Vec3 = tuple[float, float, float]
@@ -62,16 +65,27 @@ class Box(_Table):
 
 
 class World(_Table):
-    """Scene geometry the rules see.
+    """Scene geometry the rules see, m.
 
-    ``bounds``: soft world bounds (the containment rule pulls fish back in).
-    ``walls``: hard walls of a tank, avoided by look-ahead (obstacles rule).
+    ``bounds``: the world box. The containment rule pulls fish back inside
+    it, and the obstacles rule avoids its faces as walls, by look-ahead.
     ``spheres``: spherical obstacles (obstacles rule).
     """
 
     bounds: Optional[Box] = None
-    walls: Optional[Box] = None
     spheres: list[Sphere] = Field(default_factory=list)
+
+    @classmethod
+    def from_scenario(cls, world) -> "World":
+        """The geometry of a scenario's ``[world]`` table (``school.config.WorldConfig``)."""
+        if world is None:
+            return cls()
+        if isinstance(world, World):
+            return world
+        b = getattr(world, "bounds", None)
+        return cls(bounds=None if b is None else Box(min=tuple(b.min), max=tuple(b.max)),
+                   spheres=[Sphere(centre=tuple(o.center), radius=o.radius)
+                            for o in getattr(world, "obstacles", []) if o.kind == "sphere"])
 
 
 # --------------------------------------------------------------------------- rules
@@ -107,7 +121,7 @@ class Flee(_Table):
 
 
 class Obstacles(_Table):
-    """Look-ahead avoidance of ``world.spheres`` and ``world.walls``."""
+    """Look-ahead avoidance of the world's sphere obstacles and of the faces of its bounds."""
 
     weight: float = Field(5.0, ge=0.0)
     lookahead: float = Field(1.5, gt=0.0, description="s of travel at cruise speed (plus one BL)")
@@ -115,7 +129,7 @@ class Obstacles(_Table):
 
 
 class Containment(_Table):
-    """Soft pull back inside ``world.bounds``, growing over ``margin`` inside the edge."""
+    """Soft pull back inside the world bounds, growing over ``margin`` inside the edge."""
 
     weight: float = Field(3.0, ge=0.0)
     margin: float = Field(3.0, gt=0.0, description="BL")
@@ -184,12 +198,12 @@ class CouzinConfig(_Table):
 class ArbiterConfig(_Table):
     """Desired velocity → body command (steady / turn / rapid start)."""
 
-    speed: float = Field(2.0, gt=0.0, description="preferred cruising speed, BL/s (swimmers)")
+    speed: float = Field(2.0, gt=0.0, description="preferred cruising speed, BL/s (swimmers; point agents use species.speed)")
     min_speed: float = Field(0.5, ge=0.0, description="BL/s")
     max_speed: float = Field(4.0, gt=0.0, description="BL/s, outside rapid starts")
     turn_threshold: float = Field(30.0, ge=0.0, le=180.0, description="deg of heading error above which a TURN is requested")
-    bias_gain: float = Field(1.0, ge=0.0, description="steady curvature bias per rad of heading error, 1/L")
-    max_bias: float = Field(0.8, ge=0.0, description="1/L")
+    steer_time: Optional[float] = Field(None, gt=0.0, description="s in which steady curvature closes the heading error (default: the behaviour period)")
+    max_bias: float = Field(0.8, ge=0.0, description="largest steady curvature bias, 1/L")
     strength_angle: float = Field(90.0, gt=0.0, le=180.0, description="deg of heading error giving a full-strength turn")
     min_strength: float = Field(0.3, ge=0.0, le=1.0)
     max_climb: float = Field(30.0, ge=0.0, le=89.0, description="deg")
@@ -198,15 +212,14 @@ class ArbiterConfig(_Table):
     escape_angle: tuple[float, float] = Field((90.0, 180.0), description="deg from the threat, range of escapes away")
     escape_away: float = Field(0.85, ge=0.0, le=1.0, description="share of escapes inside escape_angle (others 30°–90°)")
     speed_jitter: float = Field(0.05, ge=0.0, le=0.5, description="relative sd of each fish's preferred speed")
-    gait_jitter: float = Field(0.05, ge=0.0, le=0.5, description="relative sd of each fish's tail-beat frequency")
 
     @model_validator(mode="after")
     def _ranges(self) -> "ArbiterConfig":
         lo, hi = self.escape_angle
         if not 0.0 <= lo <= hi <= 180.0:
-            raise ValueError("arbiter.escape_angle must be [lo, hi] with 0 <= lo <= hi <= 180")
+            raise ValueError("escape_angle must be [lo, hi] degrees (allowed: 0 <= lo <= hi <= 180)")
         if self.min_speed > self.max_speed:
-            raise ValueError("arbiter.min_speed must not exceed max_speed")
+            raise ValueError("min_speed must not exceed max_speed (allowed: min_speed <= max_speed)")
         return self
 
 
@@ -243,14 +256,21 @@ class SpeciesBehaviour(_Table):
     couzin: Optional[CouzinConfig] = None
     arbiter: Optional[ArbiterConfig] = None
     predator: Optional[PredatorConfig] = None
+    point: Optional[PointAgent] = None
 
 
 class PointAgent(_Table):
-    """Species keys of ``body = "point"``: constant-speed agents with a turning-rate limit."""
+    """``body = "point"`` species: constant-speed agents with a turning-rate limit.
 
-    speed: float = Field(0.6, gt=0.0, description="m/s")
-    turn_rate: float = Field(180.0, gt=0.0, description="deg/s")
-    segments: int = Field(8, ge=1, le=200, description="backbone segments drawn")
+    Their cruising speed is ``species.speed`` (else ``species.initial.speed``),
+    m/s, and their pitch limit ``species.climb.max_pitch``.
+    """
+
+    turn_rate: float = Field(180.0, gt=0.0, le=7200.0, description="deg/s, turning-rate limit")
+    escape_turn_rate: float = Field(700.0, gt=0.0, le=7200.0, description="deg/s in a rapid start (biology.md: 434–1023)")
+    burst: float = Field(3.0, ge=1.0, le=20.0, description="speed multiple of a rapid start")
+    burst_time: float = Field(0.5, gt=0.0, le=10.0, description="s")
+    speed_time: float = Field(0.5, gt=0.0, le=100.0, description="s, relaxation of speed changes")
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -263,23 +283,49 @@ def _merge(base: dict, over: dict) -> dict:
 class BehaviourConfig(_Table):
     """The ``[behaviour]`` table.
 
-    ``model``: ``"none"`` leaves commands alone, ``"reynolds"`` or ``"couzin"``.
+    ``model``: ``"none"`` leaves commands to the script, ``"reynolds"`` or ``"couzin"``.
     ``rate``: Hz at which behaviour updates (≤ physics rate; a reaction time).
+    ``species``: per-species overrides, ``[behaviour.species.<name>]``.
     """
 
     model: Model = "none"
     rate: float = Field(10.0, gt=0.0, le=10000.0, description="Hz")
-    world: World = Field(default_factory=World)
     neighbours: NeighbourConfig = Field(default_factory=NeighbourConfig)
     reynolds: ReynoldsConfig = Field(default_factory=ReynoldsConfig)
     couzin: CouzinConfig = Field(default_factory=CouzinConfig)
     arbiter: ArbiterConfig = Field(default_factory=ArbiterConfig)
     predator: PredatorConfig = Field(default_factory=PredatorConfig)
+    point: PointAgent = Field(default_factory=PointAgent)
+    species: dict[str, SpeciesBehaviour] = Field(default_factory=dict)
 
-    def for_species(self, own: "SpeciesBehaviour | dict | None") -> "BehaviourConfig":
-        """This table with a species' own ``behaviour`` keys laid over it."""
-        if own is None:
-            return self
-        if isinstance(own, dict):
-            own = SpeciesBehaviour.model_validate(own)
-        return BehaviourConfig.model_validate(_merge(self.model_dump(), own.model_dump(exclude_unset=True)))
+    def for_species(self, name: str) -> "BehaviourConfig":
+        """This table with ``[behaviour.species.<name>]`` laid over it (``species`` emptied)."""
+        own = self.species.get(name)
+        base = self.model_dump(exclude={"species"})
+        if own is not None:
+            base = _merge(base, own.model_dump(exclude_unset=True))
+        return BehaviourConfig.model_validate(base)
+
+    @property
+    def active(self) -> bool:
+        """Whether any species runs a rule set."""
+        return self.model != "none" or any(s.model not in (None, "none") for s in self.species.values())
+
+
+def cross_check(scenario, file: str) -> list[str]:
+    """Problems of ``[behaviour]`` that need the rest of the scenario, one line each.
+
+    ``FILE: key: problem (allowed: ...)``, as :func:`school.config.parse_config` reports them.
+    """
+    b = getattr(scenario, "behaviour", None)
+    if not isinstance(b, BehaviourConfig):
+        return []
+    names = [s.name for s in scenario.species]
+    out = []
+    for name in b.species:
+        if name not in names:
+            out.append(f"{file}: behaviour.species.{name}: no species {name!r} (allowed: {', '.join(names)})")
+    if b.active and b.rate * scenario.simulation.dt > 1.0 + 1e-9:
+        out.append(f"{file}: behaviour.rate: {b.rate:g} Hz is above the physics rate 1/dt = "
+                   f"{1.0 / scenario.simulation.dt:g} Hz (allowed: <= {1.0 / scenario.simulation.dt:g})")
+    return out

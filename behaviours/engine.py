@@ -13,16 +13,21 @@ update it runs, in order:
 Groups are duck-typed: ``name``, ``role`` ("prey"/"predator"), ``n``,
 ``length`` (N,) m, ``position``/``velocity``/``heading`` (N, 3), ``yaw``
 (N,), ``alive`` (N,) bool, ``commands``. Optional: ``body == "point"``
-(point agents always get ``TURN`` requests, since turning costs them
-nothing, and keep a constant speed per fish) and ``cruise_speed`` (N,) m/s
-(point agents' ``species.speed``; swimmers use ``arbiter.speed`` BL/s).
+(point agents get a ``TURN`` request for any heading error, since turning
+costs them nothing, and keep a constant speed per fish) and
+``cruise_speed`` (N,) m/s (point agents' ``species.speed``; swimmers use
+``arbiter.speed`` BL/s).
 
-Rates: :meth:`Behaviour.step` may be called every physics step; it runs
+Rates: :meth:`Behaviour.step` is called before every physics step; it runs
 :meth:`Behaviour.update` when one is due (every ``1/rate`` s) and, between
 updates, turns the one-shot requests ``TURN``/``RAPID_START`` back into
 ``STEADY`` after the physics has seen them once (commands.py: writers leave
 requests set only for as long as they mean them). :meth:`update` can also be
 called directly at any rate.
+
+Events: the bodies (swimmers and point agents) report the turns and rapid
+starts they begin in ``event_kind``; the engine returns only what no body
+sees, the captures.
 
 Randomness: every draw comes from the Generator passed in, outside kernels,
 in a fixed order (groups in the order given), so a seed repeats a run
@@ -37,9 +42,10 @@ from typing import Mapping, Optional
 import numpy as np
 
 from school.commands import RAPID_START, STEADY, TURN
+from school.errors import SchoolError
 
 from .arbiter import ArbiterState, arbitrate
-from .config import BehaviourConfig, SpeciesBehaviour
+from .config import BehaviourConfig, World
 from .couzin import couzin_direction
 from .neighbours import neighbours
 from .predators import PredatorState, captures, choose_targets, pursue, snout
@@ -67,6 +73,10 @@ class Events:
     def __len__(self) -> int:
         return self.time.shape[0]
 
+    def as_dict(self) -> dict[str, np.ndarray]:
+        """The columns by name, as the run loop records them."""
+        return {k: getattr(self, k) for k in ("time", "species", "fish", "kind", "value")}
+
     @classmethod
     def concat(cls, parts: list["Events"]) -> "Events":
         if not parts:
@@ -86,7 +96,6 @@ class _GroupState:
     arbiter: ArbiterState
     goal_target: np.ndarray
     wander: np.ndarray
-    base_frequency: np.ndarray
     predator: Optional[PredatorState] = None
 
 
@@ -101,9 +110,15 @@ class Behaviour:
 
     Parameters
     ----------
-    config : BehaviourConfig or dict.
-    species : mapping species name → its own ``behaviour`` sub-table
-        (SpeciesBehaviour, dict or None), laid over ``config``.
+    config : BehaviourConfig or dict, the ``[behaviour]`` table.
+    groups : list of groups, optional; only used to check that every
+        ``[behaviour.species.<name>]`` names one of them.
+    species : list of ``school.config.Species``, optional, for the same check.
+    world : the scenario's ``[world]`` (``school.config.WorldConfig``) or a
+        :class:`behaviours.config.World`: bounds and sphere obstacles, m.
+    rng : numpy Generator, optional; with ``groups``, the per-fish state
+        (speed jitter) is drawn now, in group order, so that a checkpoint
+        taken before the first update already holds every array.
 
     Examples
     --------
@@ -111,26 +126,37 @@ class Behaviour:
     >>> rng = np.random.default_rng(1)
     >>> g = PointGroup.scattered("fish", 20, rng, radius=3.0, speed=1.0)
     >>> b = Behaviour({"model": "couzin", "rate": 10})
-    >>> ev = b.update([g], 0.0, rng); g.step(0.1)
-    >>> int(g.alive.sum())
-    20
+    >>> ev = b.step([g], 0.0, rng); g.step(0.1)
+    >>> int(g.alive.sum()), len(ev)
+    (20, 0)
     """
 
-    def __init__(self, config: BehaviourConfig | dict | None = None,
-                 species: Optional[Mapping[str, SpeciesBehaviour | dict | None]] = None):
+    def __init__(self, config: BehaviourConfig | dict | None = None, groups=None, species=None, world=None,
+                 rng: Optional[np.random.Generator] = None):
         self.config = config if isinstance(config, BehaviourConfig) else BehaviourConfig.model_validate(config or {})
-        self.species = dict(species or {})
+        self.world = World.from_scenario(world)
+        known = {g.name for g in groups or ()} | {s.name for s in species or ()}
+        if known:
+            for name in self.config.species:
+                if name not in known:
+                    raise SchoolError(f"behaviour.species.{name}: no species {name!r} "
+                                      f"(allowed: {', '.join(sorted(known))})")
         self.period = 1.0 / self.config.rate
         self._resolved: dict[str, BehaviourConfig] = {}
         self._state: dict[str, _GroupState] = {}
         self._next = -np.inf
         self._last = None
+        if groups is not None and rng is not None:
+            for g in groups:
+                cfg = self.config_for(g.name)
+                if cfg.model != "none":
+                    self._group_state(g, cfg, rng)
 
     # ----------------------------------------------------------------- config
     def config_for(self, name: str) -> BehaviourConfig:
         """The resolved table of one species (global keys + its own)."""
         if name not in self._resolved:
-            self._resolved[name] = self.config.for_species(self.species.get(name))
+            self._resolved[name] = self.config.for_species(name)
         return self._resolved[name]
 
     def _group_state(self, g, cfg: BehaviourConfig, rng) -> _GroupState:
@@ -140,7 +166,6 @@ class Behaviour:
                 arbiter=ArbiterState.draw(g.n, cfg.arbiter, rng),
                 goal_target=np.zeros(g.n, np.int64),
                 wander=np.zeros((g.n, 3)),
-                base_frequency=np.array(g.commands.frequency, float),
                 predator=PredatorState.new(g.n) if g.role == "predator" else None,
             )
             self._state[g.name] = st
@@ -216,7 +241,7 @@ class Behaviour:
             # world avoidance outranks the chase
             vel = smooth_vel(g, rows)
             cruise = pc.cruise * L
-            ctx = RuleContext(g.position[rows], vel, g.heading[rows], L, cruise, world=cfg.world, dt=dt, time=time)
+            ctx = RuleContext(g.position[rows], vel, g.heading[rows], L, cruise, world=self.world, dt=dt, time=time)
             req = np.zeros((3, rows.shape[0], 3))
             RULES["obstacles"].apply(ctx, cfg.reynolds.obstacles, req[0])
             RULES["containment"].apply(ctx, cfg.reynolds.containment, req[1])
@@ -258,7 +283,7 @@ class Behaviour:
                 radius = max(r.separation.radius, r.alignment.radius, r.cohesion.radius) * L.max()
                 k_near = r.k_nearest
             nbr = neighbours(pos, radius, head, fov, k_max=cfg.neighbours.k_max, k_nearest=k_near)
-            ctx = RuleContext(pos, vel, head, L, cruise, nbr, pred_pos, pred_vel, cfg.world, dt, time,
+            ctx = RuleContext(pos, vel, head, L, cruise, nbr, pred_pos, pred_vel, self.world, dt, time,
                               st.goal_target[rows], st.wander[rows], wander_noise[rows], cos_half)
             if is_couzin:
                 vdir = _unit(vel)
@@ -294,16 +319,11 @@ class Behaviour:
                    uniforms=None, speed_range=None):
         point = getattr(g, "body", "swimmer") == "point"
         acfg = cfg.arbiter.model_copy(update={"turn_threshold": 0.0}) if point else cfg.arbiter
-        was_turn = g.commands.mode[rows] == TURN
-        rapid = arbitrate(g.commands, rows, g.yaw[rows], desired, g.length[rows], acfg, st.arbiter, time,
-                          threat_dist, threat_yaw, uniforms, st.base_frequency[rows],
-                          speed_range=speed_range, can_startle=g.role != "predator")
-        m = g.commands.mode[rows]
-        new_turn = (m == TURN) & ~was_turn
-        if new_turn.any():
-            events.append(Events.of(time, k, rows[new_turn], TURN_START, g.commands.turn[rows[new_turn]]))
-        if rapid.any():
-            events.append(Events.of(time, k, rows[rapid], RAPID_START_EVENT, g.commands.escape[rows[rapid]]))
+        arbitrate(g.commands, rows, g.yaw[rows], desired, g.length[rows], acfg, st.arbiter, time,
+                  threat_dist, threat_yaw, uniforms, speed_range=speed_range,
+                  can_startle=g.role != "predator", steer_time=self.period)
+        if point:  # a point agent's turn ends on its target heading; a bias would carry it past
+            g.commands.bias[rows] = 0.0
 
     @staticmethod
     def _dead(g):
@@ -325,11 +345,8 @@ class Behaviour:
             a = s.arbiter
             d[f"{name}/last_escape"] = a.last_escape.copy()
             d[f"{name}/speed_factor"] = a.speed_factor.copy()
-            d[f"{name}/gait_factor"] = a.gait_factor.copy()
-            d[f"{name}/phase"] = a.phase.copy()
             d[f"{name}/goal_target"] = s.goal_target.astype(np.float64)
             d[f"{name}/wander"] = s.wander.copy()
-            d[f"{name}/base_frequency"] = s.base_frequency.copy()
             if s.predator is not None:
                 d[f"{name}/sprint_start"] = s.predator.sprint_start.copy()
                 d[f"{name}/rest_until"] = s.predator.rest_until.copy()
@@ -349,10 +366,5 @@ class Behaviour:
             if f"{name}/sprint_start" in d:
                 pred = PredatorState(g("sprint_start"), g("rest_until"), g("last_capture"))
             self._state[name] = _GroupState(
-                ArbiterState(g("last_escape"), g("speed_factor"), g("gait_factor"), g("phase")),
-                g("goal_target").astype(np.int64), g("wander"), g("base_frequency"), pred)
-
-    def phase(self, name: str) -> Optional[np.ndarray]:
-        """Per-fish tail-beat phase offsets (N,) rad of a species, once drawn."""
-        s = self._state.get(name)
-        return None if s is None else s.arbiter.phase
+                ArbiterState(g("last_escape"), g("speed_factor")),
+                g("goal_target").astype(np.int64), g("wander"), pred)

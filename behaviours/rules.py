@@ -487,7 +487,7 @@ def _reach(ctx, params):
 
 @register("obstacles", 0)
 def obstacles(ctx: RuleContext, p, out: np.ndarray) -> None:
-    """Spheres and box walls of ``ctx.world`` (look-ahead)."""
+    """Sphere obstacles and the faces of the bounds of ``ctx.world`` (look-ahead)."""
     w = ctx.world
     if w is None or p.weight == 0.0:
         return
@@ -496,9 +496,9 @@ def obstacles(ctx: RuleContext, p, out: np.ndarray) -> None:
         c = np.array([s.centre for s in w.spheres], float)
         r = np.array([s.radius for s in w.spheres], float)
         sphere_kernel(ctx.position, ctx.heading, ctx.length, _reach(ctx, p), c, r, p.margin, gain, out)
-    if w.walls is not None:
+    if w.bounds is not None:
         wall_kernel(ctx.position, ctx.heading, ctx.length, _reach(ctx, p),
-                    np.array(w.walls.min, float), np.array(w.walls.max, float), p.margin, gain, out)
+                    np.array(w.bounds.min, float), np.array(w.bounds.max, float), p.margin, gain, out)
 
 
 @register("containment", 0)

@@ -9,7 +9,10 @@ and the recorder read from any group, and reads its :class:`Commands`:
     cruise at ``speed`` (m/s; NaN → the species speed), curving at a yaw rate
     ``bias·speed/L`` toward pitch ``climb``;
 ``TURN``
-    turn toward yaw ``yaw + turn`` (re-read every step) and pitch ``climb``;
+    as a swimmer's controller does: the request latches the target yaw
+    ``yaw + turn`` (a TURN while turning retargets it), and the agent turns
+    toward it, and pitch ``climb``, until it is reached, whatever later
+    commands say;
 ``RAPID_START``
     unless one is running: turn toward the absolute yaw ``escape`` at the
     escape turning rate and burst to ``burst ×`` the species speed for
@@ -20,6 +23,10 @@ Every step the heading rotates along a great circle toward the target
 direction by at most ``rate·dt``, the speed relaxes toward its target over
 ``speed_time`` s (outside bursts), and the centre advances by ``speed·dt``
 along the new heading. Dead agents (``alive`` False) stop.
+
+A started turn or rapid start is reported in ``event_kind``/``event_value``
+for that step, with the codes of :mod:`school.controllers`, so the run loop
+records the events of point agents and swimmers alike.
 """
 
 from __future__ import annotations
@@ -30,15 +37,19 @@ import numpy as np
 from numba import njit, prange
 
 from .commands import RAPID_START, STEADY, TURN, Commands
+from .controllers import EVENT_NONE, EVENT_RAPID, EVENT_TURN
+from .errors import NonFiniteStateError
 
 __all__ = ["PointGroup"]
 
 
 @njit(cache=True, parallel=True)
-def _step(pos, vel, heading, speed, alive, mode_out, esc_timer, esc_target,
+def _step(pos, vel, heading, speed, alive, mode_out, esc_timer, esc_target, turn_target,
           c_mode, c_speed, c_turn, c_escape, c_climb, c_bias,
-          length, base, rate, esc_rate, burst, burst_time, speed_time, max_pitch, dt):
+          length, base, rate, esc_rate, burst, burst_time, speed_time, max_pitch, dt, event_kind, event_value):
     for i in prange(pos.shape[0]):
+        event_kind[i] = EVENT_NONE
+        event_value[i] = 0.0
         if not alive[i]:
             speed[i] = 0.0
             vel[i, 0] = 0.0
@@ -55,6 +66,14 @@ def _step(pos, vel, heading, speed, alive, mode_out, esc_timer, esc_target,
             esc_timer[i] = burst_time
             esc_target[i] = c_escape[i]
             speed[i] = burst * base[i]
+            turn_target[i] = np.nan
+            event_kind[i] = EVENT_RAPID
+            event_value[i] = c_escape[i]
+        elif m == TURN and esc_timer[i] <= 0.0:
+            if np.isnan(turn_target[i]):
+                event_kind[i] = EVENT_TURN
+                event_value[i] = c_turn[i]
+            turn_target[i] = yaw + c_turn[i]
         escaping = esc_timer[i] > 0.0
         r = rate
         if escaping:
@@ -66,8 +85,8 @@ def _step(pos, vel, heading, speed, alive, mode_out, esc_timer, esc_target,
         else:
             vt = c_speed[i] if np.isfinite(c_speed[i]) else base[i]
             tp = min(max(c_climb[i], -max_pitch), max_pitch)
-            if m == TURN:
-                ty = yaw + c_turn[i]
+            if not np.isnan(turn_target[i]):
+                ty = turn_target[i]
             else:
                 dy = c_bias[i] * speed[i] / length[i] * dt
                 ty = yaw + min(max(dy, -rate * dt), rate * dt)
@@ -113,9 +132,10 @@ def _step(pos, vel, heading, speed, alive, mode_out, esc_timer, esc_target,
         pos[i, 2] += vel[i, 2] * dt
         if escaping:
             mode_out[i] = RAPID_START
-        elif m == TURN and ang > lim:
+        elif not np.isnan(turn_target[i]) and ang > lim:
             mode_out[i] = TURN
         else:
+            turn_target[i] = np.nan  # reached (or never turning): steady from here
             mode_out[i] = STEADY
 
 
@@ -143,6 +163,7 @@ class PointGroup:
     """
 
     body = "point"
+    kind = "point"
 
     def __init__(self, name: str, n: int, length=1.0, speed=0.6, turn_rate: float = 180.0, role: str = "prey",
                  position: Optional[np.ndarray] = None, heading: Optional[np.ndarray] = None, segments: int = 8,
@@ -170,6 +191,10 @@ class PointGroup:
         self.commands = Commands.empty(n)
         self._esc_timer = np.zeros(n)
         self._esc_target = np.zeros(n)
+        self._turn_target = np.full(n, np.nan)
+        self.event_kind = np.full(n, -1, np.int8)
+        self.event_value = np.zeros(n)
+        self.index = -1
         self.yaw = np.zeros(n)
         self.backbone = np.zeros((n, self.segments + 1, 3))
         self._derive()
@@ -194,14 +219,21 @@ class PointGroup:
         """Advance every agent by ``dt`` s following its commands."""
         c = self.commands
         _step(self.position, self.velocity, self.heading, self.speed, self.alive, self.mode,
-              self._esc_timer, self._esc_target,
+              self._esc_timer, self._esc_target, self._turn_target,
               np.asarray(c.mode, np.int8), np.asarray(c.speed, float), np.asarray(c.turn, float),
               np.asarray(c.escape, float), np.asarray(c.climb, float), np.asarray(c.bias, float),
               self.length, self.cruise_speed, self.turn_rate, self.escape_turn_rate, self.burst,
-              self.burst_time, self.speed_time, self.max_pitch, float(dt))
+              self.burst_time, self.speed_time, self.max_pitch, float(dt), self.event_kind, self.event_value)
         self._derive()
 
-    _STATE = ("position", "velocity", "heading", "speed", "_esc_timer", "_esc_target")
+    def check_finite(self, time: float) -> None:
+        """Raise :class:`NonFiniteStateError` if any agent's position or heading is NaN or infinite."""
+        bad = ~(np.isfinite(self.position).all(axis=1) & np.isfinite(self.heading).all(axis=1))
+        if bad.any():
+            raise NonFiniteStateError(self.name, int(np.flatnonzero(bad)[0]), time)
+
+    _STATE = ("position", "velocity", "heading", "speed", "_esc_timer", "_esc_target", "_turn_target")
+    STATE = tuple(k.lstrip("_") for k in _STATE) + ("alive", "mode")
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """Full state as float64 arrays (for checkpoints)."""

@@ -318,9 +318,9 @@ class Scene:
         self.script.reset_oneshots()
         events = []
         if self.behaviour is not None:
-            out = self.behaviour.update(self.groups, self.sim.time, self.rng)
-            if out:
-                events = out
+            out = self.behaviour.step(self.groups, self.sim.time, self.rng)  # updates at behaviour.rate
+            if len(out):
+                events = out.as_dict()
         self.script.fire(self.sim.step_index)
         return events
 
@@ -376,7 +376,7 @@ def build(config: Scenario) -> Scene:
         phase = rng.uniform(0.0, 2.0 * math.pi, size=sp.count)
         speed = np.full(sp.count, sp.initial.speed)
         if sp.body == "point":
-            g = _add_points(sim, sp, pos, yaw, pitch, speed, lengths)
+            g = _add_points(sim, sp, pos, yaw, pitch, speed, lengths, config)
         else:
             g = sim.add_group(sp.name, sp.body_model(), sp.count, position=pos, yaw=yaw, pitch=pitch,
                               speed=speed, length=lengths, phase=phase, role=sp.role)
@@ -385,25 +385,32 @@ def build(config: Scenario) -> Scene:
         species.append(sp)
     script = ScriptEngine(config.script, {g.name: g for g in groups}, config.simulation.dt)
     behaviour = None
-    if getattr(config.behaviour, "model", "none") != "none":
-        behaviour = _make_behaviour(config, groups)
+    if getattr(config.behaviour, "active", False):
+        behaviour = _make_behaviour(config, groups, rng)
     return Scene(config=config, sim=sim, groups=groups, species=species, rng=rng, script=script,
                  behaviour=behaviour)
 
 
-def _add_points(sim, sp: Species, pos, yaw, pitch, speed, lengths):
-    try:
-        from . import points  # noqa: F401
-    except ImportError:
-        raise SchoolError(f"species {sp.name!r}: body = \"point\" needs school.points, which is not installed yet") from None
-    if not hasattr(sim, "add_points"):
-        raise SchoolError(f"species {sp.name!r}: this Simulation cannot hold point agents yet")
-    return sim.add_points(sp.name, sp.body_model(), sp.count, position=pos, yaw=yaw, pitch=pitch,
-                          speed=speed if sp.speed is None else np.full(sp.count, sp.speed), length=lengths,
-                          role=sp.role)
+def _add_points(sim, sp: Species, pos, yaw, pitch, speed, lengths, config: Scenario):
+    """A group of point agents (school.points), stepped by ``sim`` with the swimmers."""
+    from .points import PointGroup
+
+    pt = config.behaviour.for_species(sp.name).point if hasattr(config.behaviour, "for_species") else None
+    kw = {} if pt is None else dict(turn_rate=pt.turn_rate, escape_turn_rate=pt.escape_turn_rate, burst=pt.burst,
+                                    burst_time=pt.burst_time, speed_time=pt.speed_time)
+    cruise = sp.speed if sp.speed is not None else sp.initial.speed
+    if not cruise > 0:
+        raise SchoolError(f"species {sp.name!r}: point agents need a cruising speed "
+                          f"(allowed: species.speed > 0 m/s, or species.initial.speed > 0)")
+    heading = np.stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)], axis=1)
+    g = PointGroup(sp.name, sp.count, length=lengths, speed=cruise, role=sp.role, position=pos, heading=heading,
+                   segments=sp.segments, max_pitch=sp.climb.max_pitch, **kw)
+    g.index = len(sim.groups)
+    sim.groups.append(g)  # Simulation.step steps and checks every group it holds
+    return g
 
 
-def _make_behaviour(config: Scenario, groups):
+def _make_behaviour(config: Scenario, groups, rng):
     try:
         from behaviours.engine import Behaviour
     except ImportError:
@@ -411,7 +418,7 @@ def _make_behaviour(config: Scenario, groups):
             f"behaviour.model: {config.behaviour.model!r} needs behaviours.engine, which is not installed yet "
             "(allowed: none)"
         ) from None
-    return Behaviour(config.behaviour, groups=groups, species=config.species, world=config.world)
+    return Behaviour(config.behaviour, groups=groups, species=config.species, world=config.world, rng=rng)
 
 
 __all__ = ["build", "Scene", "ScriptEngine", "layout_positions", "layout_capacity", "initial_headings",

@@ -15,7 +15,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["polarization", "rotation", "nnd", "mean_speed", "observe", "observe_groups", "classify", "NAMES"]
+__all__ = ["polarization", "rotation", "nnd", "mean_speed", "observe", "observe_groups", "classify", "NAMES",
+           "recorders"]
 
 NAMES = ("polarization", "rotation", "nnd", "speed", "alive")
 
@@ -69,6 +70,35 @@ def observe(group, direction: str = "heading") -> dict[str, float]:
         "speed": mean_speed(v),
         "alive": float(a.sum()),
     }
+
+
+def recorders(direction: str = "heading") -> dict:
+    """``{name: f(group) -> float}`` for every observable of :data:`NAMES`,
+    live fish only, as a run recorder takes them (one call per frame and species)."""
+
+    def live(g):
+        a = np.asarray(g.alive, bool)
+        u = np.asarray(g.heading if direction == "heading" else g.velocity)[a]
+        return a, u
+
+    def pol(g):
+        return polarization(live(g)[1])
+
+    def rot(g):
+        a, u = live(g)
+        return rotation(np.asarray(g.position)[a], u)
+
+    def near(g):
+        a = np.asarray(g.alive, bool)
+        return nnd(np.asarray(g.position)[a], np.asarray(g.length)[a])
+
+    def speed(g):
+        return mean_speed(np.asarray(g.velocity)[np.asarray(g.alive, bool)])
+
+    def alive(g):
+        return float(np.count_nonzero(g.alive))
+
+    return {"polarization": pol, "rotation": rot, "nnd": near, "speed": speed, "alive": alive}
 
 
 def observe_groups(groups, direction: str = "heading") -> dict[str, dict[str, float]]:

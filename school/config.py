@@ -21,6 +21,7 @@ Examples
 from __future__ import annotations
 
 import difflib
+import json
 import math
 import tomllib
 import typing
@@ -93,7 +94,7 @@ class Obstacle(Strict):
 class WorldConfig(Strict):
     """``[world]``: the water and what is in it."""
 
-    water_density: float = Field(1000.0, gt=0.0, le=5000.0, description="kg/m³")
+    water_density: float = Field(1000.0, ge=0.0, le=5000.0, description="kg/m³; 0 = no fluid (a physics check)")
     bounds: Optional[Bounds] = None
     obstacles: list[Obstacle] = Field(default_factory=list)
 
@@ -165,7 +166,7 @@ class Species(Body):
 
     def body_model(self) -> Body:
         """The plain :class:`~school.species.Body` of this species (its physics)."""
-        return Body(**{k: getattr(self, k) for k in Body.model_fields})
+        return Body.model_construct(**{k: getattr(self, k) for k in Body.model_fields})
 
 
 class ScriptEntry(Strict):
@@ -318,31 +319,6 @@ def _loc_key(loc: tuple) -> str:
     return ".".join(str(p) for p in loc)
 
 
-def _model_at(loc: tuple) -> tuple[type[BaseModel] | None, Any]:
-    """Walk ``loc`` through the Scenario schema: (model holding the last key, annotation of it)."""
-    model: Any = Scenario
-    ann: Any = Scenario
-    holder = None
-    for part in loc:
-        ann = _strip_optional(ann)
-        origin = typing.get_origin(ann)
-        if isinstance(part, int):
-            if origin in (list, tuple):
-                args = typing.get_args(ann)
-                ann = args[0] if args else Any
-                continue
-            return holder, None
-        if isinstance(ann, type) and issubclass(ann, BaseModel):
-            holder = ann
-            f = ann.model_fields.get(part)
-            if f is None:
-                return holder, None
-            ann = f.annotation
-        else:
-            return holder, None
-    return holder, ann
-
-
 def _strip_optional(ann):
     if typing.get_origin(ann) is Union:
         args = [a for a in typing.get_args(ann) if a is not type(None)]
@@ -351,8 +327,39 @@ def _strip_optional(ann):
     return ann
 
 
+def _walk(loc: tuple) -> tuple[Any, Any]:
+    """Follow ``loc`` through the Scenario schema: (model class holding the last key or None, annotation at loc)."""
+    ann: Any = Scenario
+    holder = None
+    for part in loc:
+        ann = _strip_optional(ann)
+        origin = typing.get_origin(ann)
+        if isinstance(part, int):
+            if origin in (list, tuple):
+                args = [a for a in typing.get_args(ann) if a is not Ellipsis]
+                ann = args[min(part, len(args) - 1)] if args and origin is tuple else (args[0] if args else Any)
+                holder = None
+                continue
+            return None, None
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            holder = ann
+            f = ann.model_fields.get(part)
+            if f is None:
+                return holder, None
+            ann = f.annotation
+        else:
+            return None, None
+    return holder, _strip_optional(ann)
+
+
+def _model_of(loc: tuple):
+    """The model class of the table at ``loc`` (``()`` is the whole file), or None."""
+    _, ann = _walk(loc)
+    return ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+
+
 def _field(loc: tuple):
-    holder, _ = _model_at(loc)
+    holder, _ = _walk(loc)
     if holder is None or not loc or isinstance(loc[-1], int):
         return None
     return holder.model_fields.get(loc[-1])
@@ -366,19 +373,49 @@ def _bounds_text(loc: tuple) -> str | None:
     for m in f.metadata:
         for attr, sym in (("gt", ">"), ("ge", ">=")):
             if getattr(m, attr, None) is not None:
-                lo = f"{sym} {getattr(m, attr)}"
+                lo = f"{sym} {_num(getattr(m, attr))}"
         for attr, sym in (("lt", "<"), ("le", "<=")):
             if getattr(m, attr, None) is not None:
-                hi = f"{sym} {getattr(m, attr)}"
+                hi = f"{sym} {_num(getattr(m, attr))}"
     if lo and hi:
         return f"{lo} and {hi}"
     return lo or hi
+
+
+def _num(v) -> str:
+    return str(v) if isinstance(v, int) else f"{v:g}"
 
 
 def _type_name(v: Any) -> str:
     return {bool: "boolean", int: "integer", float: "number", str: "string", list: "array", dict: "table"}.get(
         type(v), type(v).__name__
     )
+
+
+def _allowed_of(loc: tuple) -> str:
+    """What a key takes, from the schema: choices, a table's keys, a range or a type."""
+    f = _field(loc)
+    _, ann = _walk(loc)
+    if ann is None:
+        return "see docs/config.md"
+    if typing.get_origin(ann) is Literal:
+        return ", ".join(str(c) for c in typing.get_args(ann))
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return "a table with keys " + ", ".join(ann.model_fields)
+    b = _bounds_text(loc)
+    desc = f.description if f is not None and f.description else None
+    if ann is int:
+        return "an integer" + (f" {b}" if b else "")
+    if ann is float:
+        return "a number" + (f" {b}" if b else "") + (f", {desc}" if desc else "")
+    if ann is str:
+        return "a string"
+    if typing.get_origin(ann) is tuple:
+        return f"an array of {len(typing.get_args(ann))} numbers"
+    if typing.get_origin(ann) is list:
+        (item,) = typing.get_args(ann) or (Any,)
+        return "an array of tables" if isinstance(item, type) and issubclass(item, BaseModel) else "an array"
+    return desc or "see docs/config.md"
 
 
 def _describe(err: dict, file: str) -> str:
@@ -389,48 +426,67 @@ def _describe(err: dict, file: str) -> str:
     inp = err.get("input")
     ctx = err.get("ctx") or {}
     if kind == "extra_forbidden":
-        holder, _ = _model_at(loc[:-1])
-        allowed = list(holder.model_fields) if holder is not None else []
+        model = _model_of(loc[:-1])
+        allowed = list(model.model_fields) if model is not None else []
         close = difflib.get_close_matches(str(loc[-1]), allowed, n=1, cutoff=0.6)
         hint = f", did you mean {close[0]!r}?" if close else ""
-        return f"{file}: {key}: unknown key{hint} (allowed: {', '.join(allowed)})"
+        return f"{file}: {key}: unknown key{hint} (allowed: {', '.join(allowed) or 'no keys'})"
     if kind == "missing":
-        return f"{file}: {key}: missing required key (allowed: see docs/configs.md)"
+        _, parent = _walk(loc[:-1])
+        if loc and isinstance(loc[-1], int) and typing.get_origin(parent) is tuple:
+            n = len(typing.get_args(parent))
+            return (f"{file}: {_loc_key(loc[:-1])}: expected {n} numbers, got {loc[-1]} "
+                    f"(allowed: an array of {n} numbers)")
+        return f"{file}: {key}: missing required key (allowed: {_allowed_of(loc)})"
+    if kind == "too_long" and ctx.get("field_type") == "Tuple":
+        n = ctx.get("max_length")
+        return f"{file}: {key}: expected {n} numbers, got {ctx.get('actual_length')} (allowed: an array of {n} numbers)"
     if kind == "literal_error":
-        _, ann = _model_at(loc)
-        choices = typing.get_args(_strip_optional(ann)) if ann is not None else ()
-        allowed = ", ".join(str(c) for c in choices) if choices else ctx.get("expected", "")
-        return f"{file}: {key}: {inp!r} is not one of the choices (allowed: {allowed})"
+        return f"{file}: {key}: {inp!r} is not one of the choices (allowed: {_allowed_of(loc)})"
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         b = _bounds_text(loc) or err["msg"]
         return f"{file}: {key}: {inp!r} is out of range (allowed: {b})"
     if kind in ("too_short", "too_long"):
-        return f"{file}: {key}: {err['msg'].lower()} (allowed: {ctx.get('min_length', 0)}.."
-        f"{ctx.get('max_length', 'any')} items)"
+        n = ctx.get("actual_length", "?")
+        return (f"{file}: {key}: has {n} items (allowed: {ctx.get('min_length', 0)}.."
+                f"{ctx.get('max_length', 'any')} items)")
     if kind == "string_pattern_mismatch":
-        return f"{file}: {key}: {inp!r} is not a valid name (allowed: letters, digits, _ and -, starting with a letter or _)"
+        return (f"{file}: {key}: {inp!r} is not a valid name "
+                "(allowed: letters, digits, _ and -, starting with a letter or _)")
+    if kind in ("string_too_long", "string_too_short"):
+        return f"{file}: {key}: {err['msg'].lower()} (allowed: 1..{ctx.get('max_length', 'any')} characters)"
     if kind == "value_error":
         msg = str(ctx.get("error", err["msg"]))
         if "(allowed:" not in msg:
-            msg += " (allowed: see docs/configs.md)"
+            msg += " (allowed: see docs/config.md)"
         return f"{file}: {key}: {msg}"
     if kind in ("model_type", "model_attributes_type", "dict_type"):
-        return f"{file}: {key}: expected a table, got {_type_name(inp)} {inp!r} (allowed: a table)"
+        return f"{file}: {key}: expected a table, got {_type_name(inp)} {inp!r} (allowed: {_allowed_of(loc)})"
     if kind in ("list_type", "tuple_type"):
-        return f"{file}: {key}: expected an array, got {_type_name(inp)} {inp!r} (allowed: an array)"
+        return f"{file}: {key}: expected an array, got {_type_name(inp)} {inp!r} (allowed: {_allowed_of(loc)})"
     if kind.startswith(("float", "int", "bool", "string")):
-        want = {"float": "number", "int": "integer", "bool": "boolean", "string": "string"}[kind.split("_")[0]]
-        if kind in ("int_from_float",):
-            return f"{file}: {key}: {inp!r} is not a whole number (allowed: an integer)"
-        if kind in ("float_finite_number",):
-            return f"{file}: {key}: {inp!r} is not finite (allowed: a finite number)"
-        return f"{file}: {key}: expected {want}, got {_type_name(inp)} {inp!r} (allowed: {want})"
-    return f"{file}: {key}: {err['msg']} (allowed: see docs/configs.md)"
+        want = {"float": "a number", "int": "an integer", "bool": "true or false", "string": "a string"}[
+            kind.split("_")[0]]
+        return f"{file}: {key}: expected {want.split(' ', 1)[-1]}, got {_type_name(inp)} {inp!r} (allowed: {want})"
+    return f"{file}: {key}: {err['msg']} (allowed: see docs/config.md)"
 
 
-def _messages(exc: ValidationError, file: str) -> list[str]:
+def _non_finite(data: Any, loc: tuple = ()) -> list[tuple]:
+    """Paths of every NaN or infinite number in a raw TOML document (TOML allows ``nan`` and ``inf``)."""
+    if isinstance(data, float):
+        return [] if math.isfinite(data) else [loc]
+    if isinstance(data, dict):
+        return [p for k, v in data.items() for p in _non_finite(v, loc + (k,))]
+    if isinstance(data, list):
+        return [p for i, v in enumerate(data) for p in _non_finite(v, loc + (i,))]
+    return []
+
+
+def _messages(exc: ValidationError, file: str, skip: set = frozenset()) -> list[str]:
     out: list[str] = []
     for err in exc.errors():
+        if tuple(err["loc"]) in skip:
+            continue
         line = _describe(err, file)
         if line not in out:
             out.append(line)
@@ -497,7 +553,7 @@ def _cross_checks(cfg: Scenario, file: str) -> list[str]:
                 limit = min(max_dt(s.body_model(), lmin, cfg.world.water_density),
                             max_dt(s.body_model(), s.length * (1 + s.length_jitter), cfg.world.water_density))
             except (ValueError, UnstableSettingError) as exc:
-                out.append(f"{file}: species.{i}: {exc} (allowed: see docs/configs.md)")
+                out.append(f"{file}: species.{i}: {exc} (allowed: see docs/config.md)")
                 continue
             if sim.dt > limit:
                 out.append(
@@ -565,21 +621,43 @@ def _cross_checks(cfg: Scenario, file: str) -> list[str]:
 def parse_config(data: dict, file: str = "<config>") -> Scenario:
     """Validate a raw dict (parsed TOML) into a :class:`Scenario`.
 
+    Types are checked strictly, as TOML writes them: ``count = "5"``,
+    ``count = 5.0`` and ``count = true`` are errors, an integer is accepted
+    where a number is expected. NaN and infinite numbers are errors anywhere.
+
     Raises
     ------
     SchoolError
         Listing every problem, one ``FILE: key: problem (allowed: ...)`` a line.
     """
+    if not isinstance(data, dict):
+        raise SchoolError(f"{file}: (top level): expected a table, got {_type_name(data)} (allowed: a TOML document)")
+    bad = _non_finite(data)
+    problems = [f"{file}: {_loc_key(p)}: {_get(data, p)!r} is not finite (allowed: a finite number)" for p in bad]
     try:
-        cfg = Scenario.model_validate(data)
+        # JSON mode: strict types as TOML has them, yet arrays fill tuples.
+        text = json.dumps(data, default=_json_default, allow_nan=True)
+        cfg = Scenario.model_validate_json(text, strict=True)
     except ValidationError as exc:
-        raise SchoolError("\n".join(_messages(exc, file))) from None
+        raise SchoolError("\n".join(problems + _messages(exc, file, skip=set(bad)))) from None
     except (ValueError, TypeError) as exc:  # a validator that failed outside pydantic's wrapping
-        raise SchoolError(f"{file}: (top level): {exc} (allowed: see docs/configs.md)") from None
+        raise SchoolError("\n".join(problems + [f"{file}: (top level): {exc} (allowed: see docs/config.md)"])) from None
+    if problems:
+        raise SchoolError("\n".join(problems))
     problems = _cross_checks(cfg, file)
     if problems:
         raise SchoolError("\n".join(problems))
     return cfg
+
+
+def _json_default(o):
+    return f"{o.isoformat() if hasattr(o, 'isoformat') else o}"
+
+
+def _get(data, loc):
+    for p in loc:
+        data = data[p]
+    return data
 
 
 def read_toml(path: str | Path) -> dict:
@@ -594,7 +672,7 @@ def read_toml(path: str | Path) -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise SchoolError(f"{p}: (syntax): {exc} (allowed: TOML, see docs/configs.md)") from None
+        raise SchoolError(f"{p}: (syntax): {exc} (allowed: TOML, see docs/config.md)") from None
 
 
 def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None) -> Scenario:

@@ -151,22 +151,38 @@ class _Progress:
 
 
 def _open_resume(path: Path):
+    """The run to continue: (open Run, state, frames, step, events) of its newest valid checkpoint."""
     from .io.reader import open_run
 
     run = open_run(path)  # clear error for a foreign or broken file
-    n_frames = run.n_frames
-    slot = ckpt.latest_slot(run.f, max_frames=n_frames)
+    st = run.status
+    if st["closed_cleanly"] and st["stop_reason"] == "completed":
+        n, t = run.n_frames, run.duration
+        run.close()
+        raise SchoolError(f"{path}: the run is already complete ({n} frames, t = {t:g} s); nothing to resume "
+                          "(allowed: a run that was interrupted or killed)")
+    slot = ckpt.latest_slot(run.f, max_frames=run.n_frames)
     if slot is None:
         run.close()
         raise SchoolError(f"{path}: no checkpoint to resume from (allowed: a run file written by `school run`)")
     g, meta = slot
     try:
-        state = ckpt.read_slot(g)
-    except (OSError, KeyError) as exc:
+        state = ckpt.read_slot(g, meta)
+    except (OSError, KeyError, ValueError, EOFError) as exc:
         run.close()
-        raise SchoolError(f"{path}: the checkpoint cannot be read ({exc}); the file is corrupt") from None
+        raise SchoolError(f"{path}: /checkpoint: cannot be read ({exc}); the file is corrupt") from None
     n_events = min(int(meta[3]), run.f["events/time"].shape[0])
     return run, state, int(meta[1]), int(meta[2]), n_events
+
+
+def _check_frame(groups, time: float) -> None:
+    """Refuse to record a frame holding a non-finite value: the file keeps only the good frames."""
+    for g in groups:
+        for what in ("position", "velocity", "heading", "backbone"):
+            a = np.asarray(getattr(g, what))
+            ok = np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1)
+            if not ok.all():
+                raise NonFiniteStateError(g.name, int(np.flatnonzero(~ok)[0]), time, what)
 
 
 def run(config: Scenario | str | Path | None, out: str | Path | None = None, resume: bool = False,
@@ -241,7 +257,7 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
 
     target = out.with_name(out.name + ".resume") if resume else out
     rec = Recorder(target, cfg.to_toml(), cfg.simulation.seed, cfg.simulation.dt, metas, scene.state_dict(),
-                   event_names=EVENT_NAMES, flush_seconds=flush_seconds)
+                   observables=scene.observables(), event_names=EVENT_NAMES, flush_seconds=flush_seconds)
     if resume:
         try:
             rec.copy_frames(old.f, frames0, events0)
@@ -252,6 +268,7 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
         rec.path = out
     rec.start()
     if not resume:
+        _check_frame(groups, 0.0)
         rec.record(0, 0.0, groups)
     rec.checkpoint(scene.state_dict(), sim.step_index)
 
@@ -266,6 +283,7 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
     wall0 = _time.monotonic()
     steps0 = sim.step_index
     reason = "completed"
+    half_step = False
     try:
         with _signals(stop):
             while sim.step_index < total:
@@ -283,9 +301,10 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
                     if ek.max() >= 0:
                         idx = np.flatnonzero(ek >= 0)
                         rec.add_events(t0, gi, idx, ek[idx], g.event_value[idx])
-                if bev:
+                if bev is not None:
                     _behaviour_events(rec, bev, groups, t0)
                 if sim.step_index == next_frame_step:
+                    _check_frame(groups, sim.time)
                     rec.record(sim.step_index, sim.time, groups)
                     k_next += 1
                     next_frame_step = scene.frame_step(k_next)
@@ -299,18 +318,17 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
         bar.close()
         rec.close(f"stopped: {exc}")
         raise
-    except KeyboardInterrupt:
-        reason = "interrupted"
+    except KeyboardInterrupt:  # a second Ctrl-C, mid-step: keep the last good checkpoint
+        reason = "interrupted twice (resumes from the last checkpoint)"
+        half_step = True
     except BaseException:
         bar.close()
         rec.close("crashed")
         raise
     bar.update(sim.time, sim.step_index - steps0, force=True)
     bar.close()
-    if reason != "completed":
+    if reason != "completed" and not half_step:
         rec.checkpoint(scene.state_dict(), sim.step_index)
-    counts = {}
-    n_ev = rec.events_total
     rec.close(reason)
     wall = _time.monotonic() - wall0
     from .io.reader import open_run
@@ -318,28 +336,33 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
     with open_run(out) as r:
         counts = r.event_counts()
         frames = r.n_frames
-    del n_ev
     return RunSummary(path=out, frames=frames, steps=sim.step_index, sim_time=sim.time, wall_time=wall,
                       fish_steps_per_s=(sim.step_index - steps0) * n_fish / max(wall, 1e-9), events=counts,
                       stop_reason=reason, completed=reason == "completed")
 
 
 def _behaviour_events(rec: Recorder, events, groups, t0: float) -> None:
-    """Record events returned by the behaviour engine: a dict of arrays or a list of tuples
-    (species index, fish, kind, value)."""
+    """Record the behaviour engine's events: an object or dict of equal-length arrays
+    ``time``, ``species`` (group index), ``fish``, ``kind`` (code of EVENT_NAMES), ``value``."""
+    if events is None or (isinstance(events, (list, tuple)) and not events):
+        return
+    get = events.get if isinstance(events, dict) else (lambda k, d=None: getattr(events, k, d))
+    fish = np.atleast_1d(np.asarray(get("fish", ()), np.int64))
+    if fish.size == 0:
+        return
+    n = fish.shape[0]
+    kind = np.broadcast_to(np.asarray(get("kind"), np.int64), (n,))
+    # turn and rapid-start events come from the bodies (when the manoeuvre starts), not from the request
     from .simulation import EVENT_NAMES
 
-    if isinstance(events, dict):
-        kind = events.get("kind", EVENT_NAMES.index("capture"))
-        rec.add_events(events.get("time", t0), events["species"], events["fish"], kind, events.get("value", 0.0))
+    keep = ~np.isin(kind, [EVENT_NAMES.index(k) for k in _BODY_EVENTS])
+    if not keep.any():
         return
-    for e in events:
-        sp, fish, kind, value = e
-        if isinstance(kind, str):
-            kind = EVENT_NAMES.index(kind)
-        if isinstance(sp, str):
-            sp = [g.name for g in groups].index(sp)
-        rec.add_events(t0, sp, fish, kind, value)
+    col = lambda v: np.broadcast_to(np.asarray(v), (n,))[keep]  # noqa: E731
+    rec.add_events(col(get("time", t0)), col(get("species")), fish[keep], kind[keep], col(get("value", 0.0)))
+
+
+_BODY_EVENTS = ("turn_start", "rapid_start")  # written by the controllers
 
 
 __all__ = ["run", "RunSummary", "species_meta"]

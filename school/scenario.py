@@ -324,6 +324,22 @@ class Scene:
         self.script.fire(self.sim.step_index)
         return events
 
+    def observables(self) -> dict:
+        """Per-frame observables of every group: name → ``f(group) -> float``, the recorder's hook.
+
+        The mean speed of the live fish (m/s) always; the behaviour layer's school measures
+        (``behaviours.observables.recorders``) when that module provides them.
+        """
+        from .io.writer import mean_speed
+
+        out = {"speed": mean_speed}
+        try:
+            from behaviours.observables import recorders
+        except ImportError:
+            return out
+        out.update(recorders())
+        return out
+
     # -- checkpoint ------------------------------------------------------
     def state_dict(self) -> dict[str, np.ndarray]:
         """Full double-precision state: simulation, script, behaviour and RNG."""

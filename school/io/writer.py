@@ -108,6 +108,15 @@ class SpeciesMeta:
         return int(min(MAX_FRAMES_PER_CHUNK, max(1, CHUNK_BYTES // per)))
 
 
+def mean_speed(g) -> float:
+    """Mean speed (m/s) of the live fish of group ``g``; NaN when none is alive."""
+    v = np.asarray(g.velocity)
+    alive = np.asarray(g.alive, bool)
+    if not alive.any():
+        return float("nan")
+    return float(np.sqrt(np.einsum("ij,ij->i", v[alive], v[alive])).mean())
+
+
 class _Series:
     """A set of datasets sharing a frame axis, written through a chunk-aligned buffer."""
 
@@ -165,8 +174,9 @@ class Recorder:
     species : list of SpeciesMeta
     checkpoint_template : dict of str to ndarray
         One array per state entry, to size the checkpoint datasets.
-    observables : sequence of str
-        Names of per-frame, per-species observables (``speed`` at least).
+    observables : mapping of str to callable, optional
+        Per-frame, per-species observables: name → ``f(group) -> float``.
+        Default: ``speed``, the mean speed (m/s) of the live fish.
     event_names : sequence of str
         Names of the event kinds, in code order.
     flush_seconds : float
@@ -177,14 +187,14 @@ class Recorder:
     """
 
     def __init__(self, path, config_text: str, seed: int, dt: float, species: list[SpeciesMeta],
-                 checkpoint_template: dict[str, np.ndarray], observables: Sequence[str] = ("speed",),
+                 checkpoint_template: dict[str, np.ndarray], observables: dict[str, Any] | None = None,
                  event_names: Sequence[str] = EVENT_NAMES_DEFAULT, flush_seconds: float = 0.5,
                  compression: int = 4, author: str = "school user"):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.dt = float(dt)
         self.species = list(species)
-        self.observables = tuple(observables)
+        self.observables = dict(observables) if observables is not None else {"speed": mean_speed}
         self.flush_seconds = float(flush_seconds)
         self.n_frames = 0
         self.n_events = 0
@@ -202,6 +212,10 @@ class Recorder:
         c = h.create_group("creator")
         c.attrs["name"] = _s("school")
         c.attrs["version"] = _s(__version__)
+        # H5MD units module: the `unit` attributes below follow it (SI, "m s-1" style)
+        u = h.create_group("modules/units")
+        u.attrs["version"] = np.array([1, 0], np.int32)
+        u.attrs["system"] = _s("SI")
 
         k_clock = MAX_FRAMES_PER_CHUNK
         step = f.create_dataset("clock/step", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(k_clock,), **comp)
@@ -276,7 +290,7 @@ class Recorder:
         st.attrs["last_frame"] = np.int64(-1)
         st.attrs["stop_reason"] = _s("running", STATUS_TEXT)
 
-        ckpt.create_slots(f, checkpoint_template)
+        ckpt.create_slots(f, size_hint=int(ckpt.pack(checkpoint_template).size))
 
     # -- lifecycle -----------------------------------------------------
     def copy_frames(self, src: h5py.File, n_frames: int, n_events: int) -> None:
@@ -338,20 +352,7 @@ class Recorder:
         self.tick()
 
     def _observe(self, g, vals) -> dict[str, float]:
-        out = {}
-        v = np.asarray(vals["velocity"])
-        alive = np.asarray(vals["alive"], bool)
-        for name in self.observables:
-            if name == "speed":
-                sp = np.sqrt(np.einsum("ij,ij->i", v, v))
-                out[name] = float(sp[alive].mean()) if alive.any() else np.nan
-            elif name == "alive":
-                out[name] = float(alive.sum())
-            else:
-                fn = getattr(g, "observables", None)
-                val = fn().get(name, np.nan) if callable(fn) else np.nan
-                out[name] = float(val)
-        return out
+        return {name: float(fn(g)) for name, fn in self.observables.items()}
 
     def add_events(self, time, species, fish, kind, value) -> None:
         """Queue events (arrays of equal length, or scalars): time s, species index, fish index, kind code, value."""
@@ -421,4 +422,4 @@ class Recorder:
                 pass
 
 
-__all__ = ["Recorder", "SpeciesMeta", "ELEMENTS"]
+__all__ = ["Recorder", "SpeciesMeta", "ELEMENTS", "mean_speed"]

@@ -12,16 +12,18 @@ from .species import Body
 
 @dataclass
 class SteadySwim:
-    """Result of :func:`steady_swim`. Speeds m/s, excursions m."""
+    """Result of :func:`steady_swim`, one entry per frequency. Speeds m/s, excursions m."""
 
-    speed: float            # mean surge speed over the last tail beats
-    strouhal: float         # f·A/U, A the peak-to-peak tail excursion
-    slip: float             # U/V, V = λ·f the wave speed
-    tail_excursion: float   # peak-to-peak lateral excursion of the tail tip
-    head_excursion: float   # half of the head's peak-to-peak lateral excursion
-    time: np.ndarray        # (T,) s
-    surge: np.ndarray       # (T,) m/s
-    yaw: np.ndarray         # (T,) rad
+    frequency: np.ndarray       # (F,) Hz
+    speed: np.ndarray           # (F,) mean surge speed over the last ``average`` s
+    strouhal: np.ndarray        # (F,) f·A/U, A the peak-to-peak tail excursion
+    slip: np.ndarray            # (F,) U/V, V = λ·f the wave speed
+    tail_excursion: np.ndarray  # (F,) peak-to-peak lateral excursion of the tail tip
+    head_excursion: np.ndarray  # (F,) half of the head's peak-to-peak lateral excursion
+    time: np.ndarray            # (T,) s
+    surge: np.ndarray           # (T,F) m/s
+    yaw: np.ndarray             # (T,F) rad
+    max_joint: float            # largest angle between adjacent segments seen, rad
 
 
 def lateral_excursion(points: np.ndarray, com: np.ndarray) -> float:
@@ -37,34 +39,41 @@ def lateral_excursion(points: np.ndarray, com: np.ndarray) -> float:
     return float(y.max() - y.min())
 
 
-def steady_swim(frequency: float = 5.0, length: float = 0.3, propulsion: str = "carangiform",
+def steady_swim(frequency=5.0, length: float = 0.3, propulsion: str = "carangiform",
                 duration: float = 6.0, dt: float = 0.002, body: Body | None = None,
                 average: float = 1.0) -> SteadySwim:
-    """Swim one fish from rest at ``frequency`` Hz and measure the last ``average`` s."""
+    """Swim fish from rest, one per ``frequency`` (Hz, scalar or list), and
+    measure the last ``average`` s. The fish share one group, 10 L apart."""
+    freqs = np.atleast_1d(np.asarray(frequency, float))
+    F = freqs.size
     body = body or Body(length=length, propulsion=propulsion)
     sim = Simulation(dt=dt)
-    g = sim.add_group("fish", body, 1, length=length)
-    g.commands.frequency[:] = frequency
+    pos = np.zeros((F, 3))
+    pos[:, 1] = 10.0 * length * np.arange(F)
+    g = sim.add_group("fish", body, F, position=pos, length=length)
+    g.commands.frequency[:] = freqs
     steps = int(round(duration / dt))
     keep = int(round(average / dt))
     t = np.empty(steps)
-    surge = np.empty(steps)
-    yaw = np.empty(steps)
-    head = np.empty((keep, 3))
-    tail = np.empty((keep, 3))
-    com = np.empty((keep, 3))
+    surge = np.empty((steps, F))
+    yaw = np.empty((steps, F))
+    head, tail, com = (np.empty((keep, F, 3)) for _ in range(3))
+    joint = 0.0
     for i in range(steps):
         sim.step()
-        t[i], surge[i], yaw[i] = sim.time, g.surge[0], g.yaw[0]
+        t[i], surge[i], yaw[i] = sim.time, g.surge, g.yaw
+        joint = max(joint, float(np.abs(np.diff(g.theta, axis=1)).max()))
         j = i - (steps - keep)
         if j >= 0:
-            head[j], tail[j], com[j] = g.backbone[0, 0], g.backbone[0, -1], g.position[0]
-    u = float(surge[-keep:].mean())
-    a_tail = lateral_excursion(tail, com)
-    a_head = 0.5 * lateral_excursion(head, com)
-    v_wave = body.wavelength * length * frequency
-    return SteadySwim(u, frequency * a_tail / u if u > 0 else np.inf, u / v_wave if v_wave > 0 else 0.0,
-                      a_tail, a_head, t, surge, yaw)
+            head[j], tail[j], com[j] = g.backbone[:, 0], g.backbone[:, -1], g.position
+    u = surge[-keep:].mean(axis=0)
+    a_tail = np.array([lateral_excursion(tail[:, k], com[:, k]) for k in range(F)])
+    a_head = 0.5 * np.array([lateral_excursion(head[:, k], com[:, k]) for k in range(F)])
+    v_wave = body.wavelength * length * freqs
+    with np.errstate(divide="ignore", invalid="ignore"):
+        st = np.where(u > 0, freqs * a_tail / u, np.inf)
+        slip = np.where(v_wave > 0, u / v_wave, 0.0)
+    return SteadySwim(freqs, u, st, slip, a_tail, a_head, t, surge, yaw, joint)
 
 
 @dataclass

@@ -72,7 +72,7 @@ class Fins(Strict):
 GAIT_DEFAULTS = {
     "anguilliform": (0.08, 0.65),
     "subcarangiform": (0.065, 0.8),
-    "carangiform": (0.065, 1.0),
+    "carangiform": (0.075, 1.0),
     "thunniform": (0.06, 1.2),
 }
 
@@ -138,10 +138,16 @@ class Hydro(Strict):
     skin_friction: C_f of the tangential drag ½ρC_f·S·|v_t|v_t.
     cross_flow: C_d of the normal drag ½ρC_d·depth·ds·|v_n|v_n.
     added_mass: β of m(u) = ¼πρ·depth(u)²·β.
+
+    Defaults (calibrated by tests/test_swimming.py): C_f = 0.02 is four
+    times the rigid flat-plate value at Re ≈ 10⁵, the boundary-layer
+    thinning of an undulating body (Bone & Lighthill); C_d = 1 is a
+    cylinder in cross-flow; c = 3 puts the speed at 5 Hz near Bainbridge's
+    2.75 BL/s with a Strouhal number near 0.33.
     """
 
-    fin: float = Field(2.5, ge=0.0, le=20.0)
-    skin_friction: float = Field(0.01, ge=0.0, le=1.0)
+    fin: float = Field(3.0, ge=0.0, le=20.0)
+    skin_friction: float = Field(0.02, ge=0.0, le=1.0)
     cross_flow: float = Field(1.0, ge=0.0, le=10.0)
     added_mass: float = Field(1.0, ge=0.0, le=5.0)
 

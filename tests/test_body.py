@@ -1,0 +1,111 @@
+"""Body tables and backbone kinematics (Gates 2001 §3; issue 2 parts 1–2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from school import body as bodymod
+from school.envelopes import envelope
+from school.species import PROPULSION_MODES, Body
+
+ANGLES = st.lists(st.floats(-1.2, 1.2), min_size=20, max_size=20)
+
+
+def test_added_mass_follows_lighthill():
+    """biology.md, Lighthill: added mass per unit length m(x) = ¼·π·ρ·s(x)²·β,
+    and body mass per unit length ρ_b·π·(half width)·(depth/2), from the profile table."""
+    body = Body(segments=40)
+    t = bodymod.build_tables(body)
+    p = body.profile
+    s = np.linspace(0, 1, 200001)
+    depth = np.interp(s, p.s, p.depth)
+    half_w = np.interp(s, p.s, p.half_width)
+    seg = np.minimum((s * 40).astype(int), 39)
+    added = np.bincount(seg, 0.25 * np.pi * depth**2) / s.size
+    mass = np.bincount(seg, np.pi * half_w * 0.5 * depth) / s.size
+    np.testing.assert_allclose(t.added, added, rtol=2e-3)
+    np.testing.assert_allclose(t.mass, mass, rtol=2e-3)
+    # β scales the added mass, and nothing else
+    t2 = bodymod.build_tables(Body(segments=40, hydro={"added_mass": 0.5}))
+    np.testing.assert_allclose(t2.added, 0.5 * t.added)
+    np.testing.assert_allclose(t2.mass, t.mass)
+
+
+@settings(max_examples=40, deadline=None)
+@given(ANGLES, st.floats(0.05, 3.0))
+def test_backbone_points_are_evenly_spaced_with_com_at_origin(theta, length):
+    """Issue 2 §2: n+1 control points at constant spacing L/n, body frame at the centre of mass."""
+    body = Body(length=length)
+    t = bodymod.build_tables(body)
+    th = np.array([theta])
+    out = np.zeros((1, 21, 2))
+    bodymod.shapes(th, np.array([length]), t.mass, t.rest, out)
+    seg = np.linalg.norm(np.diff(out[0], axis=0), axis=1)
+    np.testing.assert_allclose(seg, length / 20, rtol=1e-12)
+    mid = 0.5 * (out[0, 1:] + out[0, :-1])
+    com = (t.mass[:, None] * mid).sum(axis=0) / t.mass.sum()
+    np.testing.assert_allclose(com, 0.0, atol=1e-12 * length)
+
+
+def test_shape_change_carries_no_momentum_to_first_order():
+    """Issue 2 §2: shape change alone carries no net linear momentum and, to
+    first order in the deformation, no net angular momentum (best-fit frame)."""
+    rng = np.random.default_rng(3)
+    t = bodymod.build_tables(Body())
+    shape = rng.uniform(-1, 1, (1, 20))
+    rate = rng.normal(size=(1, 20))
+    L = np.array([0.3])
+
+    def momenta(theta):
+        eps = 1e-5
+        a, b, c = (np.zeros((1, 21, 2)) for _ in range(3))
+        bodymod.shapes(theta, L, t.mass, t.rest, a)
+        bodymod.shapes(theta + eps * rate, L, t.mass, t.rest, b)
+        bodymod.shapes(theta - eps * rate, L, t.mass, t.rest, c)
+        r = 0.5 * (a[0, 1:] + a[0, :-1])
+        v = 0.25 * ((b[0, 1:] + b[0, :-1]) - (c[0, 1:] + c[0, :-1])) / eps
+        scale = (t.mass * np.linalg.norm(r, axis=1) * np.linalg.norm(v, axis=1)).sum()
+        lin = np.linalg.norm((t.mass[:, None] * v).sum(axis=0)) / scale
+        ang = abs((t.mass * (r[:, 0] * v[:, 1] - r[:, 1] * v[:, 0])).sum()) / scale
+        return lin, ang
+
+    amps = (0.1, 0.03, 0.01)
+    res = [momenta(a * shape) for a in amps]
+    assert max(lin for lin, _ in res) < 1e-8
+    # the angular residual is second order: ~amplitude², so ≥ 5× smaller per 3× smaller bend
+    ang = [a for _, a in res]
+    assert ang[0] < 1e-3 and ang[0] / ang[1] > 5 and ang[1] / ang[2] > 5
+
+
+@settings(max_examples=60, deadline=None)
+@given(ANGLES, st.floats(1.0, 60.0))
+def test_flexibility_limit_clamps_every_joint(theta, limit_deg):
+    """Issue 2 §2: the flexibility limit bounds the angle between adjacent segments."""
+    th = np.array([theta])
+    lim = np.radians(limit_deg)
+    bodymod.enforce_flexibility(th, lim)
+    assert np.abs(np.diff(th[0])).max() <= lim + 1e-12
+    assert th[0, 0] == theta[0]  # the head segment is the reference
+
+
+@pytest.mark.parametrize("mode", PROPULSION_MODES)
+def test_envelopes_are_normalised_with_consistent_slopes(mode):
+    """Gates Table 1: each envelope peaks at the tail (A(1) = 1) and dA/ds is its derivative."""
+    s = np.linspace(0, 1, 1001)
+    a, da = envelope(mode, s)
+    assert a[-1] == pytest.approx(1.0, abs=1e-9)
+    assert np.all(a > 0)
+    np.testing.assert_allclose(np.gradient(a, s)[1:-1], da[1:-1], atol=2e-3)
+
+
+def test_envelopes_order_by_propulsion_mode():
+    """Gates Table 1 / biology.md (Gillis 1998; Jayne & Lauder 1995): the anguilliform wave
+    involves the whole body, the carangiform only its rear; the snout barely moves in carangiform."""
+    mid = {m: envelope(m, np.array([0.5]))[0][0] for m in PROPULSION_MODES}
+    assert mid["anguilliform"] > mid["subcarangiform"] > mid["carangiform"] > mid["thunniform"]
+    # snout half-amplitude 0.004–0.012 L for a tail of 0.053–0.066 L
+    amp = Body().amplitude
+    assert 0.004 <= envelope("carangiform", np.array([0.0]))[0][0] * amp <= 0.02

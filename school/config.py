@@ -267,7 +267,8 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...], file: st
         key, sep, text = item.partition("=")
         key = key.strip()
         if not sep or not key:
-            problems.append(f"{file}: --set {item}: not of the form key=value (allowed: section.key=value)")
+            problems.append(f"{file}: {key or '(--set)'}: --set {item!r} is not of the form key=value "
+                            "(allowed: --set section.key=value)")
             continue
         value = _parse_value(text.strip())
         parts = key.split(".")
@@ -550,10 +551,16 @@ def _cross_checks(cfg: Scenario, file: str) -> list[str]:
                 continue
             lmin = s.length * (1.0 - s.length_jitter)
             try:
-                limit = min(max_dt(s.body_model(), lmin, cfg.world.water_density),
-                            max_dt(s.body_model(), s.length * (1 + s.length_jitter), cfg.world.water_density))
-            except (ValueError, UnstableSettingError) as exc:
+                with np.errstate(all="ignore"):
+                    body = s.body_model()
+                    limit = min(max_dt(body, lmin, cfg.world.water_density),
+                                max_dt(body, s.length * (1 + s.length_jitter), cfg.world.water_density))
+            except (ValueError, ArithmeticError, UnstableSettingError) as exc:
                 out.append(f"{file}: species.{i}: {exc} (allowed: see docs/config.md)")
+                continue
+            if not (math.isfinite(limit) and limit > 0):  # e.g. a length so small its mass underflows
+                out.append(f"{file}: species.{i}.length: {s.length:g} m gives no stable dt (limit {limit}) "
+                           "(allowed: a body with finite, non-zero mass; see docs/config.md)")
                 continue
             if sim.dt > limit:
                 out.append(

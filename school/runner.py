@@ -54,6 +54,9 @@ class RunSummary:
         Events per kind name, in the file.
     stop_reason : str
     completed : bool
+        The run reached ``simulation.duration``.
+    interrupted : bool
+        Stopped by SIGINT or SIGTERM (the CLI then exits 130).
     """
 
     path: Path
@@ -65,6 +68,7 @@ class RunSummary:
     events: dict = field(default_factory=dict)
     stop_reason: str = "completed"
     completed: bool = True
+    interrupted: bool = False
 
     def text(self) -> str:
         ev = ", ".join(f"{k} {v}" for k, v in self.events.items() if v) or "none"
@@ -187,7 +191,7 @@ def _check_frame(groups, time: float) -> None:
 
 def run(config: Scenario | str | Path | None, out: str | Path | None = None, resume: bool = False,
         progress: bool = True, *, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None,
-        flush_seconds: float = 0.5, max_wall: float | None = None) -> RunSummary:
+        flush_seconds: float = 0.5, max_wall: float | None = None, stop_at: float | None = None) -> RunSummary:
     """Simulate a scenario and write its run file.
 
     Parameters
@@ -208,7 +212,10 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
     flush_seconds : float
         Longest wall time between flushes of the file, s.
     max_wall : float, optional
-        Stop cleanly (as on SIGINT) after this many wall seconds.
+        Stop cleanly (as on SIGINT) after this many wall seconds; ``resume`` continues.
+    stop_at : float, optional
+        Stop cleanly (as on SIGINT) at this simulated time, s; ``resume`` continues
+        to ``simulation.duration``.
 
     Returns
     -------
@@ -222,6 +229,9 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
     """
     from .scenario import build
 
+    if not 0 < flush_seconds <= 1.0:
+        raise SchoolError(f"--flush: {flush_seconds:g} s (allowed: 0 < flush <= 1 s, so a killed run loses at most "
+                          "one second of frames)")
     old = None
     if resume:
         if out is None:
@@ -273,6 +283,9 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
     rec.checkpoint(scene.state_dict(), sim.step_index)
 
     total = scene.total_steps
+    if stop_at is not None and not stop_at >= 0:
+        raise SchoolError(f"--stop-at: {stop_at} is not a time (allowed: >= 0 s)")
+    stop_step = total if stop_at is None else min(total, int(math.floor(stop_at / cfg.simulation.dt + 1e-9)))
     k_next = rec.n_frames
     next_frame_step = scene.frame_step(k_next)
     ck_every = max(1, int(round(cfg.simulation.checkpoint_interval / cfg.simulation.dt)))
@@ -283,15 +296,19 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
     wall0 = _time.monotonic()
     steps0 = sim.step_index
     reason = "completed"
-    half_step = False
+    half_step = interrupted = False
     try:
         with _signals(stop):
             while sim.step_index < total:
                 if stop.signal is not None:
                     reason = f"interrupted by {signal.Signals(stop.signal).name}"
+                    interrupted = True
                     break
                 if max_wall is not None and _time.monotonic() - wall0 > max_wall:
-                    reason = "stopped after max_wall"
+                    reason = f"stopped after {max_wall:g} s of wall time"
+                    break
+                if sim.step_index >= stop_step:
+                    reason = f"stopped at t = {sim.time:g} s"
                     break
                 t0 = sim.time
                 bev = scene.pre_step()
@@ -320,7 +337,7 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
         raise
     except KeyboardInterrupt:  # a second Ctrl-C, mid-step: keep the last good checkpoint
         reason = "interrupted twice (resumes from the last checkpoint)"
-        half_step = True
+        half_step = interrupted = True
     except BaseException:
         bar.close()
         rec.close("crashed")
@@ -338,7 +355,7 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
         frames = r.n_frames
     return RunSummary(path=out, frames=frames, steps=sim.step_index, sim_time=sim.time, wall_time=wall,
                       fish_steps_per_s=(sim.step_index - steps0) * n_fish / max(wall, 1e-9), events=counts,
-                      stop_reason=reason, completed=reason == "completed")
+                      stop_reason=reason, completed=reason == "completed", interrupted=interrupted)
 
 
 def _behaviour_events(rec: Recorder, events, groups, t0: float) -> None:

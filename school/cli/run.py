@@ -17,6 +17,8 @@ def add_parser(sub):
                    help="override a config key, e.g. simulation.duration=5 or species.0.count=50 (repeatable)")
     p.add_argument("--seed", type=int, help="replace simulation.seed")
     p.add_argument("--resume", metavar="RUN.h5", help="continue RUN.h5 from its last checkpoint")
+    p.add_argument("--stop-at", type=float, metavar="T", help="stop cleanly at T s of simulated time (resume later)")
+    p.add_argument("--max-wall", type=float, metavar="S", help="stop cleanly after S s of wall time (resume later)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--flush", type=float, default=0.5, metavar="S", help="longest wall time between flushes, s")
     return p
@@ -29,11 +31,12 @@ def run(args) -> int:
         if args.config or args.overrides or args.seed is not None:
             raise SchoolError("--resume: a resumed run keeps its own config (allowed: school run --resume RUN.h5)")
         summary = run_scenario(None, args.resume, resume=True, progress=not args.no_progress,
-                               flush_seconds=args.flush)
+                               flush_seconds=args.flush, max_wall=args.max_wall, stop_at=args.stop_at)
     else:
         if not args.config:
             raise SchoolError("run: give a config file (allowed: school run CONFIG [-o OUT.h5] or --resume RUN.h5)")
         summary = run_scenario(args.config, args.output, progress=not args.no_progress, overrides=args.overrides,
-                               seed=args.seed, flush_seconds=args.flush)
+                               seed=args.seed, flush_seconds=args.flush, max_wall=args.max_wall,
+                               stop_at=args.stop_at)
     print(summary.text())
-    return 0 if summary.completed else 130
+    return 130 if summary.interrupted else 0

@@ -1,0 +1,466 @@
+"""Fish surfaces: one template per species, one PolyData for all fish.
+
+A :class:`FishTemplate` describes the surface of one fish in *body
+coordinates*: every vertex is a triple ``(s, a, b)`` meaning "the point of
+the backbone at s = u/L, moved a·L along the fish's lateral axis and b·L
+along its dorsal axis there". The surface is
+
+* elliptic rings of ``ring_points`` vertices at ``rings`` stations along the
+  backbone, half-axes ``half_width(s)·L`` (lateral) and ``depth(s)·L/2``
+  (dorsal), from the species profile;
+* a snout vertex at s = 0 closing the head and a flat cap closing the
+  caudal peduncle;
+* thin closed fins (a caudal fin behind the tail, a dorsal fin on the back,
+  an anal fin under the belly), each a prism of small thickness, sized so
+  that its outline has the species' fin area and span.
+
+Every part is closed and consistently wound (outward normals), so the whole
+fish is a closed surface. The connectivity is fixed; per frame only the
+points move: :func:`fill_surface` (a numba kernel, parallel over fish)
+places the vertices of all fish of a species from their backbones and
+computes area-weighted vertex normals.
+
+>>> tpl = fish_template(segments=20)                         # doctest: +SKIP
+>>> mesh = fish_polydata(tpl, n_fish=300)                     # doctest: +SKIP
+>>> fill_surface(tpl, backbone, length, alive, mesh.points, normals)   # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from ..errors import SchoolError
+
+# Part codes of template vertices (used for colour).
+BODY, EYE, FIN = 0, 1, 2
+
+# Fin shape choices where the species tables are silent (all in L).
+FIN_HALF_THICKNESS = 0.0035
+CAUDAL_ROOT = 0.05          # the caudal fin's root starts this far ahead of the tail tip
+CAUDAL_FORK = 0.42          # depth of the fork notch, share of the chord
+DORSAL_SWEEP = 0.3          # tip position along the root, share of the chord
+EYE_S = 0.075               # s of the eyes
+
+
+@dataclass(frozen=True)
+class FishTemplate:
+    """The surface of one fish in body coordinates, with fixed connectivity.
+
+    Attributes
+    ----------
+    segments : int
+        n; backbones have n+1 control points, head first.
+    s, a, b : ndarray (V,) float64
+        Station along the body (s = u/L, may exceed 1 behind the tail) and
+        lateral / dorsal offsets in L.
+    seg : ndarray (V,) int64
+        Backbone segment of each vertex's station (0..n−1).
+    frac : ndarray (V,) float64
+        Position of the station along that segment (0..1; > 1 behind the tail).
+    faces : ndarray (T, 3) int64
+        Outward-wound triangles, vertex indices of one fish.
+    part : ndarray (V,) int8
+        BODY, EYE or FIN.
+    shade : ndarray (V,) float64
+        −1 (belly) .. +1 (back): the dorsal cosine used for countershading.
+    ring_start, rings, ring_points : int
+        Vertices ``ring_start + r·ring_points + m`` form ring r (r < rings).
+    ring_s : ndarray (rings,)
+        Station of each ring.
+    """
+
+    segments: int
+    s: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    seg: np.ndarray
+    frac: np.ndarray
+    faces: np.ndarray
+    part: np.ndarray
+    shade: np.ndarray
+    ring_start: int
+    rings: int
+    ring_points: int
+    ring_s: np.ndarray
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.s.shape[0])
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.faces.shape[0])
+
+
+class _Builder:
+    def __init__(self):
+        self.s, self.a, self.b, self.part, self.shade = [], [], [], [], []
+        self.faces: list[tuple[int, int, int]] = []
+
+    def vertex(self, s, a, b, part=BODY, shade=0.0) -> int:
+        self.s.append(float(s))
+        self.a.append(float(a))
+        self.b.append(float(b))
+        self.part.append(part)
+        self.shade.append(float(shade))
+        return len(self.s) - 1
+
+    def tri(self, i, j, k):
+        self.faces.append((i, j, k))
+
+    def orient(self, first_face: int) -> None:
+        """Flip the part made of faces ``first_face..`` if its winding encloses a negative volume
+        on the straight fish (forward +x, dorsal +z, so lateral = x × z = −y)."""
+        f = np.asarray(self.faces[first_face:], np.int64)
+        p = np.stack([-np.asarray(self.s), -np.asarray(self.a), np.asarray(self.b)], axis=1)
+        vol = np.einsum("ij,ij->i", p[f[:, 0]], np.cross(p[f[:, 1]], p[f[:, 2]])).sum()
+        if vol < 0:
+            self.faces[first_face:] = [(i, k, j) for i, j, k in self.faces[first_face:]]
+
+
+def _profile(profile_s, profile_half_width, profile_depth):
+    """Smooth, shape-preserving interpolants of the outline (PCHIP keeps it non-negative)."""
+    from scipy.interpolate import PchipInterpolator
+
+    s = np.asarray(profile_s, np.float64)
+    w = np.asarray(profile_half_width, np.float64)
+    d = np.asarray(profile_depth, np.float64)
+    if s.ndim != 1 or s.size < 2 or w.shape != s.shape or d.shape != s.shape or np.any(np.diff(s) <= 0):
+        raise SchoolError("fish profile: s, half_width and depth must be 1-D tables of one length >= 2 "
+                          "with s rising strictly (allowed: the species profile of docs/run-file.md)")
+    fw, fd = PchipInterpolator(s, w, extrapolate=True), PchipInterpolator(s, d, extrapolate=True)
+    return (lambda x: np.maximum(fw(np.clip(x, s[0], s[-1])), 0.0),
+            lambda x: np.maximum(fd(np.clip(x, s[0], s[-1])), 0.0))
+
+
+def _prism(bld: _Builder, outline: list[tuple[float, float]], fan: int, h: float) -> None:
+    """A thin closed fin: outline (s, b) points (counter-clockwise seen from +a), two caps at a = ±h
+    triangulated as a fan from outline point ``fan``, and side quads along the rim."""
+    m = len(outline)
+    first = len(bld.faces)
+    left = [bld.vertex(s, +h, b, FIN, 0.0) for s, b in outline]
+    right = [bld.vertex(s, -h, b, FIN, 0.0) for s, b in outline]
+    for k in range(1, m - 1):
+        i, j = (fan + k) % m, (fan + k + 1) % m
+        bld.tri(left[fan], left[i], left[j])
+        bld.tri(right[fan], right[j], right[i])
+    for i in range(m):
+        j = (i + 1) % m
+        bld.tri(left[j], left[i], right[i])
+        bld.tri(left[j], right[i], right[j])
+    bld.orient(first)
+
+
+def _polygon_area(pts) -> float:
+    p = np.asarray(pts, np.float64)
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _fit_chord(make, area: float, lo: float = 0.02, hi: float = 1.0) -> float:
+    """Chord c (L) at which the outline ``make(c)`` has the given area; the area is linear in c."""
+    a0, a1 = _polygon_area(make(0.0)), _polygon_area(make(1.0))
+    c = (area - a0) / (a1 - a0) if a1 != a0 else hi
+    return float(np.clip(c, lo, hi))
+
+
+def fish_template(segments: int, profile_s=None, profile_half_width=None, profile_depth=None,
+                  fin_names=("caudal", "dorsal", "anal"), fin_position=(1.0, 0.45, 0.62),
+                  fin_area=(0.03, 0.006, 0.004), fin_span=(0.26, 0.06, 0.045),
+                  rings: int = 14, ring_points: int = 10, eyes: bool = True) -> FishTemplate:
+    """Build the body-coordinate surface of one fish.
+
+    Parameters
+    ----------
+    segments : int
+        n, backbone segments (the backbone has n+1 control points, head first).
+    profile_s, profile_half_width, profile_depth : array (K,)
+        Outline in fractions of L (``docs/run-file.md``); default the mackerel of
+        :mod:`school.species`.
+    fin_names : sequence of str
+        Fins to draw: ``caudal``, ``dorsal`` and ``anal`` are drawn, others ignored.
+    fin_position, fin_area, fin_span : array (F,)
+        s of the fin root centre, area / L², span / L.
+    rings : int
+        Elliptic stations along the body (≥ 3), denser toward the head.
+    ring_points : int
+        Vertices per ring (≥ 4, even keeps the eyes symmetric).
+    eyes : bool
+        Mark the two ring vertices nearest each eye (colour only).
+
+    Returns
+    -------
+    FishTemplate
+    """
+    if segments < 1:
+        raise SchoolError(f"fish mesh: segments = {segments} (allowed: >= 1)")
+    if rings < 3 or ring_points < 4:
+        raise SchoolError(f"fish mesh: rings = {rings}, ring_points = {ring_points} (allowed: rings >= 3, "
+                          "ring_points >= 4)")
+    if profile_s is None:
+        from ..species import MACKEREL_DEPTH, MACKEREL_HALF_WIDTH, MACKEREL_S
+
+        profile_s, profile_half_width, profile_depth = MACKEREL_S, MACKEREL_HALF_WIDTH, MACKEREL_DEPTH
+    width, depth = _profile(profile_s, profile_half_width, profile_depth)
+    bld = _Builder()
+
+    # Stations: x^1.6 crowds rings toward the head, where the outline turns fastest.
+    x = np.arange(1, rings + 1) / rings
+    ring_s = x ** 1.6
+    ring_s[-1] = 1.0
+    phi = 2.0 * np.pi * np.arange(ring_points) / ring_points   # 0 = top, then toward +a
+    snout = bld.vertex(0.0, 0.0, 0.0, BODY, 0.0)
+    ring_start = len(bld.s)
+    eye_ring = int(np.argmin(np.abs(ring_s - EYE_S)))
+    eye_m = {int(round(ring_points * 0.2)) % ring_points, int(round(ring_points * 0.8)) % ring_points}
+    for r, sr in enumerate(ring_s):
+        w, h = float(width(sr)), 0.5 * float(depth(sr))
+        w, h = max(w, 1e-4), max(h, 1e-4)
+        for m in range(ring_points):
+            part = EYE if (eyes and r == eye_ring and m in eye_m) else BODY
+            bld.vertex(sr, w * np.sin(phi[m]), h * np.cos(phi[m]), part, np.cos(phi[m]))
+    tail = bld.vertex(1.0, 0.0, 0.0, BODY, 0.0)
+    R, M = rings, ring_points
+    idx = lambda r, m: ring_start + r * M + (m % M)  # noqa: E731
+    for m in range(M):
+        bld.tri(snout, idx(0, m + 1), idx(0, m))
+        for r in range(R - 1):
+            bld.tri(idx(r, m), idx(r, m + 1), idx(r + 1, m + 1))
+            bld.tri(idx(r, m), idx(r + 1, m + 1), idx(r + 1, m))
+        bld.tri(tail, idx(R - 1, m), idx(R - 1, m + 1))
+    bld.orient(0)
+
+    fins = {str(n): (float(p), float(a), float(sp)) for n, p, a, sp in
+            zip(fin_names, np.atleast_1d(fin_position), np.atleast_1d(fin_area), np.atleast_1d(fin_span))}
+    ht = FIN_HALF_THICKNESS
+    if "caudal" in fins:
+        pos, area, span = fins["caudal"]
+        root, hp = pos - CAUDAL_ROOT, 0.4 * float(depth(pos - CAUDAL_ROOT))
+
+        def caudal(c):   # forked outline, counter-clockwise in (s, b) seen from +a
+            return [(root, -hp), (pos + 0.45 * c, -0.28 * span), (pos + c, -0.5 * span),
+                    (pos + CAUDAL_FORK * c, 0.0), (pos + c, 0.5 * span), (pos + 0.45 * c, 0.28 * span),
+                    (root, hp)]
+
+        c = _fit_chord(caudal, area)
+        _prism(bld, caudal(c), 3, ht)
+    for name, sign in (("dorsal", 1.0), ("anal", -1.0)):
+        if name not in fins:
+            continue
+        pos, area, span = fins[name]
+        c = float(np.clip(2.0 * area / span, 0.02, 0.6))   # a triangle of that area and height
+        s0, s1 = pos - 0.5 * c, pos + 0.5 * c
+        ridge = lambda s: 0.42 * float(depth(s))  # noqa: E731  (root sunk a little into the body)
+        outline = [(s0, sign * ridge(s0)), (pos, sign * ridge(pos)), (s1, sign * ridge(s1)),
+                   (s0 + DORSAL_SWEEP * c + 0.25 * c, sign * (ridge(pos) + span))]
+        if sign < 0:
+            outline = outline[::-1]
+        _prism(bld, outline, 1 if sign > 0 else 2, ht)
+
+    s = np.asarray(bld.s)
+    n = int(segments)
+    xs = np.clip(s, 0.0, None) * n
+    seg = np.clip(np.floor(xs), 0, n - 1).astype(np.int64)
+    frac = xs - seg
+    faces = np.asarray(bld.faces, np.int64)
+    return FishTemplate(segments=n, s=s, a=np.asarray(bld.a), b=np.asarray(bld.b), seg=seg, frac=frac,
+                        faces=faces, part=np.asarray(bld.part, np.int8), shade=np.asarray(bld.shade),
+                        ring_start=ring_start, rings=R, ring_points=M, ring_s=ring_s)
+
+
+def template_for_species(sp, rings: int = 14, ring_points: int = 10) -> FishTemplate:
+    """The template of one species of a run file (a :class:`~school.io.reader.SpeciesData`)."""
+    n = int(sp.backbone.shape[2]) - 1
+    fins = sp.fin_names if sp.fin_position is not None else ()
+    return fish_template(
+        n, sp.profile_s, sp.profile_half_width, sp.profile_depth, fins,
+        sp.fin_position if fins else (), sp.fin_area if fins else (), sp.fin_span if fins else (),
+        rings=rings, ring_points=ring_points)
+
+
+@njit(cache=True, parallel=True)
+def _fill(backbone, length, alive, s_seg, s_frac, va, vb, faces, points, normals, offset):
+    N, P = backbone.shape[0], backbone.shape[1]
+    V, T = va.shape[0], faces.shape[0]
+    for f in prange(N):
+        base = offset + f * V
+        bb = backbone[f]
+        if not alive[f]:
+            # A dead fish collapses onto its head: zero-area triangles draw nothing.
+            for v in range(V):
+                for k in range(3):
+                    points[base + v, k] = bb[0, k]
+                normals[base + v, 0] = 0.0
+                normals[base + v, 1] = 0.0
+                normals[base + v, 2] = 1.0
+            continue
+        L = length[f]
+        # Node frames: forward tangent (tail → head) and dorsal axis ⟂ to it, nearest to world +z.
+        tan = np.empty((P, 3))
+        dor = np.empty((P, 3))
+        for i in range(P):
+            i0 = i - 1 if i > 0 else 0
+            i1 = i + 1 if i < P - 1 else P - 1
+            tx = bb[i0, 0] - bb[i1, 0]
+            ty = bb[i0, 1] - bb[i1, 1]
+            tz = bb[i0, 2] - bb[i1, 2]
+            nt = np.sqrt(tx * tx + ty * ty + tz * tz)
+            if nt < 1e-12:
+                tx, ty, tz, nt = 1.0, 0.0, 0.0, 1.0
+            tx /= nt
+            ty /= nt
+            tz /= nt
+            dx, dy, dz = -tz * tx, -tz * ty, 1.0 - tz * tz
+            nd = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if nd < 1e-6:   # a vertical fish: any horizontal dorsal axis
+                dx, dy, dz = 1.0 - tx * tx, -tx * ty, -tx * tz
+                nd = np.sqrt(dx * dx + dy * dy + dz * dz)
+            tan[i, 0], tan[i, 1], tan[i, 2] = tx, ty, tz
+            dor[i, 0], dor[i, 1], dor[i, 2] = dx / nd, dy / nd, dz / nd
+        for v in range(V):
+            j = s_seg[v]
+            u = s_frac[v]
+            # Station on the backbone polyline (extended along the last segment behind the tail).
+            cx = bb[j, 0] + u * (bb[j + 1, 0] - bb[j, 0])
+            cy = bb[j, 1] + u * (bb[j + 1, 1] - bb[j, 1])
+            cz = bb[j, 2] + u * (bb[j + 1, 2] - bb[j, 2])
+            w = u if u < 1.0 else 1.0
+            tx = (1.0 - w) * tan[j, 0] + w * tan[j + 1, 0]
+            ty = (1.0 - w) * tan[j, 1] + w * tan[j + 1, 1]
+            tz = (1.0 - w) * tan[j, 2] + w * tan[j + 1, 2]
+            nt = np.sqrt(tx * tx + ty * ty + tz * tz)
+            tx /= nt
+            ty /= nt
+            tz /= nt
+            dx = (1.0 - w) * dor[j, 0] + w * dor[j + 1, 0]
+            dy = (1.0 - w) * dor[j, 1] + w * dor[j + 1, 1]
+            dz = (1.0 - w) * dor[j, 2] + w * dor[j + 1, 2]
+            p = dx * tx + dy * ty + dz * tz
+            dx -= p * tx
+            dy -= p * ty
+            dz -= p * tz
+            nd = np.sqrt(dx * dx + dy * dy + dz * dz)
+            dx /= nd
+            dy /= nd
+            dz /= nd
+            # lateral = forward × dorsal (the fish's right-hand side)
+            lx = ty * dz - tz * dy
+            ly = tz * dx - tx * dz
+            lz = tx * dy - ty * dx
+            a = va[v] * L
+            b = vb[v] * L
+            points[base + v, 0] = cx + a * lx + b * dx
+            points[base + v, 1] = cy + a * ly + b * dy
+            points[base + v, 2] = cz + a * lz + b * dz
+            normals[base + v, 0] = 0.0
+            normals[base + v, 1] = 0.0
+            normals[base + v, 2] = 0.0
+        # Area-weighted vertex normals (the cross product's length is twice the area).
+        for t in range(T):
+            i0 = base + faces[t, 0]
+            i1 = base + faces[t, 1]
+            i2 = base + faces[t, 2]
+            ex = points[i1, 0] - points[i0, 0]
+            ey = points[i1, 1] - points[i0, 1]
+            ez = points[i1, 2] - points[i0, 2]
+            fx = points[i2, 0] - points[i0, 0]
+            fy = points[i2, 1] - points[i0, 1]
+            fz = points[i2, 2] - points[i0, 2]
+            nx = ey * fz - ez * fy
+            ny = ez * fx - ex * fz
+            nz = ex * fy - ey * fx
+            for i in (i0, i1, i2):
+                normals[i, 0] += nx
+                normals[i, 1] += ny
+                normals[i, 2] += nz
+        for v in range(V):
+            i = base + v
+            nn = np.sqrt(normals[i, 0] ** 2 + normals[i, 1] ** 2 + normals[i, 2] ** 2)
+            if nn > 0.0:
+                normals[i, 0] /= nn
+                normals[i, 1] /= nn
+                normals[i, 2] /= nn
+            else:
+                normals[i, 2] = 1.0
+
+
+def fill_surface(template: FishTemplate, backbone, length, alive, points, normals, offset: int = 0) -> None:
+    """Place the vertices of N fish from their backbones, in place.
+
+    Parameters
+    ----------
+    template : FishTemplate
+    backbone : array (N, n+1, 3)
+        m, control points, head first.
+    length : array (N,)
+        m, body length of each fish (scales the profile and fins).
+    alive : array (N,) bool
+        Dead fish collapse to a point (they vanish).
+    points, normals : ndarray (≥ offset + N·V, 3) float32 or float64
+        Written: vertex positions (m) and unit normals of fish f at rows
+        ``offset + f·V .. offset + (f+1)·V``.
+    offset : int
+        First row of this species in ``points``.
+    """
+    bb = np.ascontiguousarray(backbone, np.float64)
+    if bb.ndim != 3 or bb.shape[1] != template.segments + 1 or bb.shape[2] != 3:
+        raise SchoolError(f"fish mesh: backbone shape {bb.shape} (allowed: (N, {template.segments + 1}, 3))")
+    N = bb.shape[0]
+    if offset + N * template.n_vertices > points.shape[0]:
+        raise SchoolError(f"fish mesh: points has {points.shape[0]} rows, needs {offset + N * template.n_vertices}")
+    _fill(bb, np.ascontiguousarray(np.broadcast_to(length, (N,)), np.float64),
+          np.ascontiguousarray(np.broadcast_to(alive, (N,)), np.bool_), template.seg, template.frac,
+          template.a, template.b, template.faces, points, normals, int(offset))
+
+
+def surface_faces(template: FishTemplate, n_fish: int, offset: int = 0) -> np.ndarray:
+    """VTK face array (n_fish·T·4,) int64 — ``[3, i, j, k, ...]`` — of n_fish copies starting at row offset."""
+    V, T = template.n_vertices, template.n_faces
+    tri = template.faces[None, :, :] + (offset + V * np.arange(n_fish, dtype=np.int64))[:, None, None]
+    out = np.empty((n_fish, T, 4), np.int64)
+    out[..., 0] = 3
+    out[..., 1:] = tri
+    return out.reshape(-1)
+
+
+def fish_polydata(template: FishTemplate, backbone, length, alive=None, dtype=np.float32):
+    """A new PolyData of N fish (for export or a notebook). Point data: ``Normals``.
+
+    Parameters
+    ----------
+    template : FishTemplate
+    backbone : array (N, n+1, 3) m
+    length : array (N,) or float, m
+    alive : array (N,) bool, optional
+    dtype : float32 or float64, type of the points
+
+    Returns
+    -------
+    pyvista.PolyData
+    """
+    import pyvista as pv
+
+    bb = np.asarray(backbone)
+    N = bb.shape[0]
+    V = template.n_vertices
+    pts = np.zeros((N * V, 3), dtype)
+    nrm = np.zeros((N * V, 3), dtype)
+    fill_surface(template, bb, length, np.ones(N, bool) if alive is None else alive, pts, nrm)
+    mesh = pv.PolyData(pts, surface_faces(template, N))
+    mesh.point_data["Normals"] = nrm
+    mesh.point_data.active_normals_name = "Normals"
+    return mesh
+
+
+def straight_backbone(segments: int, length: float = 1.0, head=(0.0, 0.0, 0.0), direction=(1.0, 0.0, 0.0)):
+    """(n+1, 3) control points of a straight fish, head first, pointing along ``direction``."""
+    d = np.asarray(direction, np.float64)
+    d = d / np.linalg.norm(d)
+    return np.asarray(head, np.float64)[None, :] - (np.arange(segments + 1) / segments * length)[:, None] * d[None]
+
+
+__all__ = ["FishTemplate", "fish_template", "template_for_species", "fill_surface", "surface_faces",
+           "fish_polydata", "straight_backbone", "BODY", "EYE", "FIN"]

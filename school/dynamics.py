@@ -18,6 +18,13 @@ the velocities q = (U, Ω) are solved from
 
     (M_body + M_added)·q = (G, K) − shape-change momentum.
 
+The body's own shape-change momentum is zero in the body frame: exactly for
+the linear part (the frame sits at the centre of mass) and, by the best-fit
+alignment, to first order for the angular part. As Gates does, we take the
+angular part as zero; the neglected remainder is second order in the bend
+(a "falling cat" reorientation that no fluid-free fish could use anyway).
+So without water a fish neither moves nor turns, whatever its shape does.
+
 Positions move with the velocities of the step before (explicit Euler); the
 fluid forces are explicit, the inertia implicit. The stable step is bounded
 by :func:`max_dt`.
@@ -188,7 +195,7 @@ def advance(x_old, x_new, xdot, G, K, q, yaw, pitch, position, velocity, heading
             a33 += m * (rx * rx + ry * ry) + a * cr * cr
             r1 -= a * nx * sn
             r2 -= a * ny * sn
-            r3 -= m * (rx * sy_ - ry * sx) + a * cr * sn
+            r3 -= a * cr * sn  # the body's own shape spin is zero in this frame (see above)
         a11 += mt
         a22 += mt
         # symmetric 3x3 solve (Cramer)

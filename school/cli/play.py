@@ -1,0 +1,24 @@
+"""`school play`: an interactive window over a run (time slider, space, +/-, camera keys)."""
+
+from __future__ import annotations
+
+
+def add_parser(sub):
+    from ..viz.camera import CAMERA_MODES
+
+    p = sub.add_parser("play", help="play a run file in an interactive window",
+                       description="Open RUN.h5 in a window: the slider scrubs time; space plays/pauses; "
+                                   "+ and - change speed; c cycles the camera, 1-4 pick fixed/follow/orbit/top; "
+                                   "arrows step one frame; Home/End jump to the ends.")
+    p.add_argument("run", metavar="RUN.h5", help="run file")
+    p.add_argument("--camera", default="follow", choices=CAMERA_MODES, help="starting camera (default follow)")
+    p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
+    return p
+
+
+def run(args) -> int:
+    from ..viz.play import Player
+
+    with Player(args.run, size=args.size, camera=args.camera) as player:
+        player.show()
+    return 0

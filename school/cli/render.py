@@ -1,0 +1,36 @@
+"""`school render`: a run file to an mp4, a GIF, a PNG sequence or one still (off screen)."""
+
+from __future__ import annotations
+
+
+def add_parser(sub):
+    from ..viz.camera import CAMERA_MODES
+
+    p = sub.add_parser("render", help="render a run file to a movie, GIF, PNG sequence or still",
+                       description="Render RUN.h5 off screen. OUT.mp4 or OUT.gif: a movie; a directory or a "
+                                   "pattern such as frames/frame_%%04d.png: a PNG sequence; OUT.png with --frame K: "
+                                   "one still. Reads only the run file.")
+    p.add_argument("run", metavar="RUN.h5", help="run file")
+    p.add_argument("-o", "--output", required=True, metavar="OUT", help="output file, directory or pattern")
+    p.add_argument("--camera", default="follow", choices=CAMERA_MODES,
+                   help="fixed | follow (tracks the smoothed school centre) | orbit | top (default follow)")
+    p.add_argument("--size", default="1280x720", metavar="WxH", help="image size in pixels (default 1280x720)")
+    p.add_argument("--frames", metavar="A:B", help="run frames A..B-1 (Python slice, A:B:S takes every S-th)")
+    p.add_argument("--fps", type=float, help="movie frame rate (default the run's, i.e. real time)")
+    p.add_argument("--frame", type=int, metavar="K", help="render only frame K (negative counts from the end)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def run(args) -> int:
+    from ..errors import SchoolError
+    from ..viz.render import render
+
+    if args.frame is not None and args.frames is not None:
+        raise SchoolError("--frame K and --frames A:B exclude each other (allowed: one of them)")
+    res = render(args.run, args.output, camera=args.camera, size=args.size, frames=args.frames, fps=args.fps,
+                 frame=args.frame, progress=not args.no_progress)
+    what = {"mp4": "movie", "gif": "GIF", "sequence": "PNG sequence", "still": "still"}[res.kind]
+    print(f"wrote {what} {res.path}: {len(res.frames)} frame{'s' if len(res.frames) != 1 else ''}"
+          f"{f' at {res.fps:g} fps' if res.kind in ('mp4', 'gif') else ''}, {res.seconds_per_frame:.3g} s/frame")
+    return 0

@@ -91,10 +91,11 @@ class World(_Table):
 # --------------------------------------------------------------------------- rules
 
 class Separation(_Table):
-    """Steer away from neighbours closer than ``radius`` (linear falloff)."""
+    """Steer away from neighbours closer than ``radius``: push Σ −r̂·(radius/d − 1), capped at ``cap``."""
 
     weight: float = Field(2.0, ge=0.0)
-    radius: float = Field(1.0, gt=0.0, description="BL")
+    radius: float = Field(1.2, gt=0.0, description="BL")
+    cap: float = Field(3.0, gt=0.0, description="largest push, in weights")
 
 
 class Alignment(_Table):
@@ -168,7 +169,7 @@ class ReynoldsConfig(_Table):
 
     field_of_view: float = Field(300.0, gt=0.0, le=360.0, description="deg")
     k_nearest: Optional[int] = Field(None, ge=1, le=256, description="topological limit on neighbours")
-    max_steer: float = Field(2.0, gt=0.0, description="steering budget, in cruise speeds")
+    max_steer: float = Field(0.6, gt=0.0, description="steering budget, in cruise speeds")
     separation: Separation = Field(default_factory=Separation)
     alignment: Alignment = Field(default_factory=Alignment)
     cohesion: Cohesion = Field(default_factory=Cohesion)
@@ -202,7 +203,7 @@ class ArbiterConfig(_Table):
     min_speed: float = Field(0.5, ge=0.0, description="BL/s")
     max_speed: float = Field(4.0, gt=0.0, description="BL/s, outside rapid starts")
     turn_threshold: float = Field(30.0, ge=0.0, le=180.0, description="deg of heading error above which a TURN is requested")
-    steer_time: Optional[float] = Field(None, gt=0.0, description="s in which steady curvature closes the heading error (default: the behaviour period)")
+    steer_time: Optional[float] = Field(None, gt=0.0, description="s in which steady curvature closes the heading error (default: 0.5 s for reynolds; the behaviour period for couzin, whose turn_rate already limits each update)")
     max_bias: float = Field(0.8, ge=0.0, description="largest steady curvature bias, 1/L")
     strength_angle: float = Field(90.0, gt=0.0, le=180.0, description="deg of heading error giving a full-strength turn")
     min_strength: float = Field(0.3, ge=0.0, le=1.0)

@@ -64,15 +64,17 @@ def _turnable(sx, sy, sz, hx, hy, hz):
 # --------------------------------------------------------------------------- neighbour rules
 
 @njit(cache=True, parallel=True)
-def separation_kernel(pos, length, index, count, radius, gain, out):
-    """Push away from neighbours closer than ``radius·length``.
+def separation_kernel(pos, length, index, count, radius, gain, cap, out):
+    """Push away from neighbours closer than ``R = radius·length``.
 
     Parameters
     ----------
     pos : (N, 3) m.   length : (N,) m.   index, count : neighbour lists (rows nearest first).
-    radius : float, BL.   gain : (N,) m/s.   out : (N, 3) m/s, added to.
+    radius : float, BL.   gain : (N,) m/s.   cap : float, largest push magnitude.
+    out : (N, 3) m/s, added to.
 
-    Push = −Σ r̂_ij (1 − d_ij/R), magnitude capped at 1.
+    Push = −Σ r̂_ij (R/d_ij − 1): zero at R, 1 at R/2, growing without bound
+    as two fish close in (so the minimum approach distance holds), capped at ``cap``.
     """
     for i in prange(pos.shape[0]):
         r = radius * length[i]
@@ -88,12 +90,12 @@ def separation_kernel(pos, length, index, count, radius, gain, out):
             if d >= r:
                 break
             if d > 0.0:
-                w = (1.0 - d / r) / d
+                w = (r / d - 1.0) / d
                 ax -= w * dx
                 ay -= w * dy
                 az -= w * dz
         m = np.sqrt(ax * ax + ay * ay + az * az)
-        s = gain[i] / m if m > 1.0 else gain[i]
+        s = gain[i] * cap / m if m > cap else gain[i]
         out[i, 0] += s * ax
         out[i, 1] += s * ay
         out[i, 2] += s * az
@@ -524,7 +526,8 @@ def flee(ctx: RuleContext, p, out: np.ndarray) -> None:
 def separation(ctx: RuleContext, p, out: np.ndarray) -> None:
     if _empty_nbr(ctx) or p.weight == 0.0:
         return
-    separation_kernel(ctx.position, ctx.length, ctx.nbr.index, ctx.nbr.count, p.radius, p.weight * ctx.cruise, out)
+    separation_kernel(ctx.position, ctx.length, ctx.nbr.index, ctx.nbr.count, p.radius, p.weight * ctx.cruise,
+                      p.cap, out)
 
 
 @register("alignment", 1)

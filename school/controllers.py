@@ -26,8 +26,8 @@ from .commands import RAPID_START, STEADY, TURN
 
 # ctl columns
 (PHASE, FREQ, AMP, SPEED_I, MODE, STAGE, T, T_END, B0, B1, W0, W1, TARGET, STROKES, BURST, BIAS, BEND, WAVE, SIDE, YAW0,
- YAW_SUM, YAW_N) = range(22)
-NCTL = 22
+ YAW_SUM, YAW_N, FADE0) = range(23)
+NCTL = 23
 
 # species parameter vector
 (P_AMP, P_LAMBDA, P_FMAX, P_FRATE, P_ATIME, P_SLIP, P_SGAIN, P_MAXBIAS, P_TBEND, P_TBT, P_TST, P_TTOL, P_TWAVE,
@@ -139,6 +139,9 @@ def control(ctl, theta, yaw, pitch, surge, length, alive,
             # The heading change of a C-start grows faster than its bend: a bend
             # of min share turns little, the full bend turns about 180°.
             mag = c_strength[f] * (p[P_RMIN] + (1.0 - p[P_RMIN]) * min(abs(err) / np.pi, 1.0))
+            # A turn in progress hands its bend over: it fades out during stage 1.
+            c[FADE0] = c[BEND] if mode == TURN else 0.0
+            c[BEND] = 0.0
             c[MODE] = RAPID_START
             c[STAGE] = 1.0
             c[TARGET] = c_escape[f]
@@ -262,17 +265,18 @@ def control(ctl, theta, yaw, pitch, surge, length, alive,
 
         # --- angles: the wave plus the bend accumulated joint by joint
         a = c[AMP] * c[WAVE] * p[P_AMP] * (1.0 + (p[P_RBAMP] - 1.0) * c[BURST])
+        turn_share = c[BEND]
+        rs_share = 0.0
         if mode == RAPID_START:
-            w_joint = rs_w
-            bend = p[P_RBEND]
-        else:
-            w_joint = turn_w
-            bend = p[P_TBEND]
+            rs_share = c[BEND]
+            turn_share = 0.0
+            if int(c[STAGE]) == 1:
+                turn_share = c[FADE0] * (1.0 - _smooth(c[T] / c[T_END]))
         ph = c[PHASE]
         acc = 0.0
         for i in range(n):
             if i > 0:
-                acc += bend * c[BEND] * w_joint[i]
+                acc += p[P_TBEND] * turn_share * turn_w[i] + p[P_RBEND] * rs_share * rs_w[i]
             arg = k_wave * s_mid[i] - ph
             slope = a * (denv[i] * np.sin(arg) + env[i] * k_wave * np.cos(arg))
             theta[f, i] = np.arctan(slope) + acc + c[BIAS] * s_mid[i]

@@ -80,6 +80,20 @@ def advance(x_old, x_new, xdot, G, K, q, yaw, pitch, position, velocity, heading
         om = q[f, 2]
 
         # --- fluid forces at t, in the world plane
+        # lam sums each force's damping rate 2k|v|/m_eff on the rigid motion, with
+        # m_eff the inertia a force at offset r meets: 1/m_eff = 1/M + r²/I.
+        m_body = 0.0
+        m_lat = 0.0
+        inertia = 0.0
+        for j in range(n):
+            rx = 0.5 * (x_old[f, j, 0] + x_old[f, j + 1, 0])
+            ry = 0.5 * (x_old[f, j, 1] + x_old[f, j + 1, 1])
+            mj = rho_b * mass[j] * L3
+            aj = rho_w * added[j] * L3
+            m_body += mj
+            m_lat += mj + aj
+            inertia += (mj + aj) * (rx * rx + ry * ry)
+        lam = 0.0
         fx = 0.0
         fy = 0.0
         mz = 0.0
@@ -106,8 +120,12 @@ def advance(x_old, x_new, xdot, G, K, q, yaw, pitch, position, velocity, heading
             vy = 0.5 * (vay + vby)
             vt = vx * tx + vy * ty
             vn = vx * nx + vy * ny
-            ft = -0.5 * rho_w * hydro[H_CF] * wet[j] * L2 * abs(vt) * vt
-            fn = -0.5 * rho_w * hydro[H_CD] * depth[j] * L2 * abs(vn) * vn
+            kt = 0.5 * rho_w * hydro[H_CF] * wet[j] * L2
+            kn = 0.5 * rho_w * hydro[H_CD] * depth[j] * L2
+            ft = -kt * abs(vt) * vt
+            fn = -kn * abs(vn) * vn
+            r2 = (rx * rx + ry * ry) / inertia
+            lam += 2.0 * (kt * abs(vt) * (1.0 / m_body + r2) + kn * abs(vn) * (1.0 / m_lat + r2))
             sfx = ft * tx + fn * nx
             sfy = ft * ty + fn * ny
             fx += sfx
@@ -134,10 +152,21 @@ def advance(x_old, x_new, xdot, G, K, q, yaw, pitch, position, velocity, heading
             vx = ux - om * ry + cy * dx - sy * dy
             vy = uy + om * rx + sy * dx + cy * dy
             vn = vx * nx + vy * ny
-            lf = -hydro[H_FIN] * rho_w * fin_area[k] * L2 * abs(vn) * vn
+            kf = hydro[H_FIN] * rho_w * fin_area[k] * L2
+            lf = -kf * abs(vn) * vn
+            lam += 2.0 * kf * abs(vn) * (1.0 / m_lat + (rx * rx + ry * ry) / inertia)
             fx += lf * nx
             fy += lf * ny
             mz += rx * lf * ny - ry * lf * nx
+
+        # Explicit forces are stable while lam·dt stays below 2; past 1 (only in
+        # extreme states: max_dt keeps ordinary swimming well below), cap the
+        # impulses at what stops the relative motion in one step.
+        if lam * dt > 1.0:
+            cap = 1.0 / (lam * dt)
+            fx *= cap
+            fy *= cap
+            mz *= cap
 
         # --- momentum and positions
         munk = ux * G[f, 1] - uy * G[f, 0]

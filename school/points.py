@@ -46,7 +46,8 @@ __all__ = ["PointGroup"]
 @njit(cache=True, parallel=True)
 def _step(pos, vel, heading, speed, alive, mode_out, esc_timer, esc_target, turn_target,
           c_mode, c_speed, c_turn, c_escape, c_climb, c_bias,
-          length, base, rate, esc_rate, burst, burst_time, speed_time, max_pitch, dt, event_kind, event_value):
+          length, base, rate, esc_rate, burst, burst_time, speed_time, max_pitch, turn_event, dt, event_kind,
+          event_value):
     for i in prange(pos.shape[0]):
         event_kind[i] = EVENT_NONE
         event_value[i] = 0.0
@@ -70,7 +71,7 @@ def _step(pos, vel, heading, speed, alive, mode_out, esc_timer, esc_target, turn
             event_kind[i] = EVENT_RAPID
             event_value[i] = c_escape[i]
         elif m == TURN and esc_timer[i] <= 0.0:
-            if np.isnan(turn_target[i]):
+            if np.isnan(turn_target[i]) and abs(c_turn[i]) >= turn_event:
                 event_kind[i] = EVENT_TURN
                 event_value[i] = c_turn[i]
             turn_target[i] = yaw + c_turn[i]
@@ -153,7 +154,8 @@ class PointGroup:
     segments : int, backbone segments drawn (n+1 points).
     escape_turn_rate : deg/s.   burst : speed multiple in a rapid start.
     burst_time : s.   speed_time : s, relaxation of speed changes.
-    max_pitch : deg.
+    max_pitch : deg.   turn_event_angle : deg, smallest turn reported as a ``turn_start``
+        event (point agents steer by small turns all the time; only manoeuvres are events).
 
     Attributes
     ----------
@@ -168,7 +170,7 @@ class PointGroup:
     def __init__(self, name: str, n: int, length=1.0, speed=0.6, turn_rate: float = 180.0, role: str = "prey",
                  position: Optional[np.ndarray] = None, heading: Optional[np.ndarray] = None, segments: int = 8,
                  escape_turn_rate: float = 700.0, burst: float = 3.0, burst_time: float = 0.5,
-                 speed_time: float = 0.5, max_pitch: float = 60.0):
+                 speed_time: float = 0.5, max_pitch: float = 60.0, turn_event_angle: float = 30.0):
         self.name = name
         self.role = role
         self.n = int(n)
@@ -181,6 +183,7 @@ class PointGroup:
         self.burst_time = float(burst_time)
         self.speed_time = float(speed_time)
         self.max_pitch = np.radians(max_pitch)
+        self.turn_event_angle = np.radians(turn_event_angle)
         self.segments = int(segments)
         self.position = np.zeros((n, 3)) if position is None else np.array(position, float).reshape(n, 3)
         h = np.tile([1.0, 0.0, 0.0], (n, 1)) if heading is None else np.array(heading, float).reshape(n, 3)
@@ -223,7 +226,8 @@ class PointGroup:
               np.asarray(c.mode, np.int8), np.asarray(c.speed, float), np.asarray(c.turn, float),
               np.asarray(c.escape, float), np.asarray(c.climb, float), np.asarray(c.bias, float),
               self.length, self.cruise_speed, self.turn_rate, self.escape_turn_rate, self.burst,
-              self.burst_time, self.speed_time, self.max_pitch, float(dt), self.event_kind, self.event_value)
+              self.burst_time, self.speed_time, self.max_pitch, self.turn_event_angle, float(dt), self.event_kind,
+              self.event_value)
         self._derive()
 
     def check_finite(self, time: float) -> None:

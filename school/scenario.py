@@ -413,7 +413,8 @@ def _add_points(sim, sp: Species, pos, yaw, pitch, speed, lengths, config: Scena
 
     pt = config.behaviour.for_species(sp.name).point if hasattr(config.behaviour, "for_species") else None
     kw = {} if pt is None else dict(turn_rate=pt.turn_rate, escape_turn_rate=pt.escape_turn_rate, burst=pt.burst,
-                                    burst_time=pt.burst_time, speed_time=pt.speed_time)
+                                    burst_time=pt.burst_time, speed_time=pt.speed_time,
+                                    turn_event_angle=config.behaviour.for_species(sp.name).arbiter.turn_threshold)
     cruise = sp.speed if sp.speed is not None else sp.initial.speed
     if not cruise > 0:
         raise SchoolError(f"species {sp.name!r}: point agents need a cruising speed "

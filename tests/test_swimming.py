@@ -1,0 +1,97 @@
+"""Steady swimming against biology.md (issue 2, Acceptance: Steady swimming, Recoil)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from school.measure import steady_swim
+from school.species import Body
+
+FREQS = [2.0, 3.0, 4.0, 5.0, 6.0]
+
+
+@pytest.fixture(scope="module", params=[(0.1, 0.0005), (0.3, 0.002), (1.0, 0.002)], ids=["L0.1", "L0.3", "L1"])
+def carangiform(request):
+    length, dt = request.param
+    return length, steady_swim(FREQS, length=length, dt=dt, duration=10.0)
+
+
+def test_terminal_speed_within_5_s(carangiform):
+    """Issue 2: from rest, the fish reaches its terminal speed within 5 s: the mean speed over
+    the fifth second is within 10 % of the speed after 10 s at 2 Hz, and within 2 % from 4 Hz up.
+    (Quadratic drag relaxes with τ ≈ M·U/2D, so the slowest beat settles last: τ ≈ 1.7 s at 2 Hz.)"""
+    length, r = carangiform
+    dt = r.time[1] - r.time[0]
+    fifth = r.surge[int(4.0 / dt):int(5.0 / dt)].mean(axis=0)
+    gap = np.abs(fifth / r.speed - 1.0)
+    assert np.all(gap < 0.10), gap
+    assert np.all(gap[np.array(FREQS) >= 4.0] < 0.02), gap
+
+
+def test_speed_rises_linearly_with_frequency(carangiform):
+    """Bainbridge 1958 (biology.md): speed rises linearly with tail-beat frequency (Pearson r > 0.99)."""
+    _, r = carangiform
+    assert np.corrcoef(r.frequency, r.speed)[0, 1] > 0.99
+
+
+def test_strouhal_number_of_cruising(carangiform):
+    """Taylor et al. 2003 (biology.md): St = f·A/U between 0.2 and 0.4, A the simulated
+    peak-to-peak tail excursion, at every frequency."""
+    _, r = carangiform
+    assert np.all((0.2 <= r.strouhal) & (r.strouhal <= 0.4)), r.strouhal
+
+
+def test_speed_at_5_hz(carangiform):
+    """Bainbridge 1958 (biology.md: 2.75 BL/s at 5 Hz): speed at 5 Hz between 1.5 and 4 BL/s."""
+    length, r = carangiform
+    assert 1.5 <= r.speed[FREQS.index(5.0)] / length <= 4.0
+
+
+def test_head_recoil(carangiform):
+    """Jayne & Lauder 1995 (biology.md: snout 0.004–0.012 L): the head's lateral excursion
+    during steady swimming is between 0.004 and 0.03 L."""
+    length, r = carangiform
+    assert np.all((0.004 <= r.head_excursion / length) & (r.head_excursion / length <= 0.03)), r.head_excursion
+
+
+def test_flexibility_limit_holds_in_steady_swimming(carangiform):
+    """Issue 2: no recorded shape breaks the flexibility limit (30° default)."""
+    _, r = carangiform
+    assert r.max_joint <= np.radians(Body().flexibility) + 1e-12
+
+
+def test_anguilliform_slip_ratio():
+    """Carling et al. 1998 (biology.md: U/V ≈ 0.77 for anguilliform): slip ratio between 0.5 and 0.9,
+    with a Strouhal number still between 0.2 and 0.4 (Borazjani & Sotiropoulos: eel ≈ 0.45 at low Re)."""
+    r = steady_swim([2.0, 4.0, 6.0], propulsion="anguilliform", duration=6.0)
+    assert np.all((0.5 <= r.slip) & (r.slip <= 0.9)), r.slip
+    assert np.all((0.2 <= r.strouhal) & (r.strouhal <= 0.45)), r.strouhal
+
+
+@pytest.mark.parametrize("mode", ["subcarangiform", "thunniform"])
+def test_other_modes_swim_in_the_cruising_band(mode):
+    """Taylor et al. 2003 (biology.md): every propulsion mode cruises at St 0.2–0.4 at 3–6 Hz."""
+    r = steady_swim([3.0, 6.0], propulsion=mode, duration=6.0)
+    assert np.all((0.2 <= r.strouhal) & (r.strouhal <= 0.4)), r.strouhal
+    assert np.all(r.speed > 0)
+
+
+def test_wave_phase_is_continuous_through_frequency_changes():
+    """Issue 2 §3: changing frequency or amplitude keeps the phase continuous, so no
+    angle jumps: the largest per-step angle change halves when dt halves."""
+    from school.simulation import Simulation
+
+    worst = []
+    for dt in (0.002, 0.001):
+        sim = Simulation(dt=dt)
+        g = sim.add_group("fish", Body(), 1)
+        prev = g.theta.copy()
+        jump = 0.0
+        for i in range(int(3.0 / dt)):
+            g.commands.frequency[:] = [2.0, 9.0, 0.0, 5.0][int(i * dt / 0.75)]
+            sim.step()
+            jump = max(jump, float(np.abs(g.theta - prev).max()))
+            prev = g.theta.copy()
+        worst.append(jump)
+    assert worst[0] / worst[1] > 1.7

@@ -26,6 +26,13 @@ from .color import fish_tints, vertex_colors
 from .data import RunView, check_frame
 from .mesh import fill_surface, surface_faces, template_for_species
 
+# Level of detail chosen by size where the caller leaves it open: software
+# rendering (llvmpipe) pays per triangle and 3x for 4-sample MSAA, and past
+# these sizes a fish covers too few pixels for either to show.
+LOD_FISH = 2000
+MSAA_TRIANGLES = 200_000
+SEABED_RESOLUTION = 80
+
 FOG_SHADER = """//VTK::Light::Impl
   float fogF = exp(-fogDensity * max(length(vertexVCVSOutput.xyz) - fogStart, 0.0));
   vec3 fogC = mix(fogBottom, fogTop, clamp(gl_FragCoord.y / fogHeight, 0.0, 1.0));
@@ -51,8 +58,9 @@ class Look:
     fill_intensity: float = 0.45
     ambient: float = 0.6             # water scatters light from every side
     specular: float = 0.25
-    rings: int = 14
-    ring_points: int = 10
+    rings: int | None = None         # stations per fish; None: 14, or 10 above LOD_FISH fish
+    ring_points: int | None = None   # vertices per ring; None: 10, or 8 above LOD_FISH fish
+    antialias: int | None = None     # MSAA samples; None: 4 up to MSAA_TRIANGLES triangles, else 0
     camera: CameraStyle = field(default_factory=CameraStyle)
 
 
@@ -127,8 +135,11 @@ class Scene:
         offset = 0
         faces, colors = [], []
         seed = int(self.view.run.seed) if self.view.run.seed >= 0 else 0
+        many = sum(sp.count for sp in self.view.species) > LOD_FISH
+        rings = self.look.rings or (10 if many else 14)
+        ring_points = self.look.ring_points or (8 if many else 10)
         for k, sp in enumerate(self.view.species):
-            tpl = template_for_species(sp, self.look.rings, self.look.ring_points)
+            tpl = template_for_species(sp, rings, ring_points)
             base = sp.color if sp.color is not None and sp.color.shape == (sp.count, 3) else \
                 np.full((sp.count, 3), 0.6)
             tints = fish_tints(base, seed * 1009 + k, self.look.color_jitter)
@@ -161,6 +172,8 @@ class Scene:
 
         p, lk = self.plotter, self.look
         self._fogged = []
+        aa = lk.antialias if lk.antialias is not None else (4 if self.mesh.n_cells <= MSAA_TRIANGLES else 0)
+        p.ren_win.SetMultiSamples(int(aa))
         p.set_background(lk.water_bottom, top=lk.water_top)
         key = pv.Light(light_type="scene light", color=lk.key_color, intensity=lk.key_intensity)
         key.positional = False
@@ -188,7 +201,7 @@ class Scene:
         size = 60.0 * max(span, 1.0)        # far beyond the fog: its edge is never seen
         z = v.seabed_z()
         centre = (lo + hi) / 2.0
-        n = 160
+        n = SEABED_RESOLUTION
         bed = pv.Plane(center=(centre[0], centre[1], z), direction=(0, 0, 1), i_size=size, j_size=size,
                        i_resolution=n, j_resolution=n)
         xy = np.asarray(bed.points)[:, :2] / max(float(np.max(v.radius)), 0.5)

@@ -161,10 +161,15 @@ def _polygon_area(pts) -> float:
 
 
 def _fit_chord(make, area: float, lo: float = 0.02, hi: float = 1.0) -> float:
-    """Chord c (L) at which the outline ``make(c)`` has the given area; the area is linear in c."""
-    a0, a1 = _polygon_area(make(0.0)), _polygon_area(make(1.0))
-    c = (area - a0) / (a1 - a0) if a1 != a0 else hi
-    return float(np.clip(c, lo, hi))
+    """Chord c (L) at which the outline ``make(c)`` has the given area (its area grows with c): bisection."""
+    if abs(_polygon_area(make(hi))) <= area:
+        return hi
+    if abs(_polygon_area(make(lo))) >= area:
+        return lo
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if abs(_polygon_area(make(mid))) < area else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 def fish_template(segments: int, profile_s=None, profile_half_width=None, profile_depth=None,
@@ -251,11 +256,14 @@ def fish_template(segments: int, profile_s=None, profile_half_width=None, profil
         if name not in fins:
             continue
         pos, area, span = fins[name]
-        c = float(np.clip(2.0 * area / span, 0.02, 0.6))   # a triangle of that area and height
-        s0, s1 = pos - 0.5 * c, pos + 0.5 * c
         ridge = lambda s: 0.42 * float(depth(s))  # noqa: E731  (root sunk a little into the body)
-        outline = [(s0, sign * ridge(s0)), (pos, sign * ridge(pos)), (s1, sign * ridge(s1)),
-                   (s0 + DORSAL_SWEEP * c + 0.25 * c, sign * (ridge(pos) + span))]
+
+        def shape(c, pos=pos, span=span, sign=sign):   # a swept triangle on the body's ridge
+            s0, s1 = pos - 0.5 * c, pos + 0.5 * c
+            return [(s0, sign * ridge(s0)), (pos, sign * ridge(pos)), (s1, sign * ridge(s1)),
+                    (s0 + DORSAL_SWEEP * c + 0.25 * c, sign * (ridge(pos) + span))]
+
+        outline = shape(_fit_chord(shape, area, 0.02, 0.6))
         if sign < 0:
             outline = outline[::-1]
         _prism(bld, outline, 1 if sign > 0 else 2, ht)

@@ -49,6 +49,7 @@ class Look:
     fog: float = 0.9                 # optical depth over one focal distance of water (0 = no fog)
     fog_start: float = 0.7           # fog begins this share of the focal distance from the camera
     seabed: tuple = (0.45, 0.43, 0.36)
+    seabed_fog: float = 0.45         # the seabed fogs less than the water, so the ground still reads
     obstacle: tuple = (0.36, 0.34, 0.30)
     back_darkness: float = 0.75      # countershading strength
     color_jitter: float = 0.12       # per-fish variation of brightness and hue
@@ -156,7 +157,7 @@ class Scene:
         self._points = self.mesh.points            # views of the VTK arrays, rewritten in place
         self._normals = self.mesh.point_data["Normals"]
 
-    def _fog(self, actor) -> None:
+    def _fog(self, actor, scale: float = 1.0) -> None:
         sp = actor.GetShaderProperty()
         sp.AddFragmentShaderReplacement("//VTK::Light::Impl", True, FOG_SHADER, False)
         u = sp.GetFragmentCustomUniforms()
@@ -165,7 +166,7 @@ class Scene:
         u.SetUniformf("fogHeight", float(self.size[1]))
         u.SetUniform3f("fogBottom", list(map(float, self.look.water_bottom)))
         u.SetUniform3f("fogTop", list(map(float, self.look.water_top)))
-        self._fogged.append(u)
+        self._fogged.append((u, scale))
 
     def _build_world(self) -> None:
         import pyvista as pv
@@ -212,9 +213,9 @@ class Scene:
         rgb = np.clip(np.asarray(self.look.seabed)[None, :] * shade[:, None], 0, 1)
         bed.point_data["rgb"] = np.rint(rgb * 255).astype(np.uint8)
         self.seabed = bed
-        a = self.plotter.add_mesh(bed, scalars="rgb", rgb=True, ambient=0.3, diffuse=0.75, specular=0.0,
+        a = self.plotter.add_mesh(bed, scalars="rgb", rgb=True, ambient=0.45, diffuse=0.75, specular=0.0,
                                   show_scalar_bar=False, name="seabed")
-        self._fog(a)
+        self._fog(a, self.look.seabed_fog)
 
     # -- camera --------------------------------------------------------
     @property
@@ -239,8 +240,8 @@ class Scene:
         far = 80.0 * d + float(np.max(self.view.radius)) * 4.0
         cam.clipping_range = (max(d * 0.01, 1e-3), far)
         density = self.look.fog / max(d, 1e-6)
-        for u in self._fogged:
-            u.SetUniformf("fogDensity", float(density))
+        for u, scale in self._fogged:
+            u.SetUniformf("fogDensity", float(density * scale))
             u.SetUniformf("fogStart", float(self.look.fog_start * d))
 
     # -- frames --------------------------------------------------------

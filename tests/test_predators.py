@@ -1,0 +1,155 @@
+"""Predator–prey acceptance (issue 4), point-agent prey and predator, against biology.md.
+
+One 30 s run (and a control without flee or startle) is shared by the tests below.
+"""
+
+import numpy as np
+import pytest
+from behaviour_helpers import run_scene, scene_from
+
+from behaviours.arbiter import wrap
+from school.controllers import EVENT_RAPID
+
+DT = 0.01
+STOP = 12.0  # s: the predator stops hunting and cruises on, out of the school
+STARTLE = 3.0  # BL of prey
+
+
+def config(seed: int, flee: bool = True) -> dict:
+    return {
+        "simulation": {"duration": 30, "dt": DT, "frame_rate": 10, "seed": seed},
+        "species": [
+            {"name": "sprat", "body": "point", "count": 300, "length": 0.1, "speed": 0.3,
+             "initial": {"layout": "box", "center": [0, 0, 0], "size": [1.6, 1.6, 0.6], "heading": [1, 0, 0]}},
+            {"name": "pike", "role": "predator", "body": "point", "count": 1, "length": 0.5, "speed": 0.5,
+             "initial": {"layout": "line", "center": [-3, 0, 0], "heading": [1, 0, 0]}},
+        ],
+        "behaviour": {
+            "model": "reynolds",
+            "arbiter": {"startle": STARTLE},
+            "point": {"burst": 5.0},  # 15 BL/s: biology.md, flash expansion 10–20 BL/s
+            "predator": {"target": "nearest", "cruise": 1.0, "sprint_speed": 3.0, "sprint_distance": 3.0,
+                         "sprint_time": 1.5, "rest_time": 3.0, "stop": STOP},
+            "species": {} if flee else {"sprat": {"reynolds": {"flee": {"weight": 0.0}}, "arbiter": {"startle": 0.0}}},
+        },
+    }
+
+
+def watch(scene):
+    prey, pred = scene.groups
+    return prey.position.copy(), prey.alive.copy(), pred.position[0].copy()
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for flee in (True, False):
+        sc = scene_from(config(1, flee))
+        out[flee] = (sc, run_scene(sc, 30.0, every=DT, watch=watch))
+    return out
+
+
+def attack_times(r):
+    """Onsets of the predator's passes, s: its first rapid-start-provoking approach after
+    at least 1 s without any rapid start (the moment the prey detect the attack)."""
+    ev = r["events"]
+    t = np.unique(ev["time"][(ev["kind"] == EVENT_RAPID) & (ev["species"] == 0)])
+    keep = np.r_[True, np.diff(t) >= 1.0] if t.size else np.zeros(0, bool)
+    return t[keep]
+
+
+def test_prey_inside_startle_distance_rapid_start_and_events_record_it(runs):
+    """biology.md, fast starts: prey that perceive the predator within the startle distance
+    make rapid starts, each recorded as a rapid_start event; no rapid start without a threat."""
+    sc, r = runs[True]
+    ev = r["events"]
+    rs = (ev["kind"] == EVENT_RAPID) & (ev["species"] == 0)
+    assert rs.sum() >= 10
+    times = np.round(r["time"] / DT).astype(int)
+    for t, fish in zip(ev["time"][rs], ev["fish"][rs].astype(int)):
+        k = np.searchsorted(times, int(round(t / DT)))
+        prey, _, pred = r["watched"][k]
+        d = np.linalg.norm(prey[fish] - pred)
+        # perceived distance below the startle distance; a predator in the blind sector counts
+        # as farther (rear_detection), so the true distance is below it too
+        assert d < STARTLE * 0.1 + 1e-9
+    _, rc = runs[False]
+    assert not ((rc["events"]["kind"] == EVENT_RAPID)).any()
+
+
+def test_escape_directions_mostly_90_to_180_degrees_from_the_threat(runs):
+    """biology.md (Domenici et al. 2011): escapes mostly 90°–180° from the stimulus."""
+    sc, r = runs[True]
+    ev = r["events"]
+    rs = (ev["kind"] == EVENT_RAPID) & (ev["species"] == 0)
+    times = np.round(r["time"] / DT).astype(int)
+    angles = []
+    for t, fish, esc in zip(ev["time"][rs], ev["fish"][rs].astype(int), ev["value"][rs]):
+        prey, _, pred = r["watched"][np.searchsorted(times, int(round(t / DT)))]
+        to = pred - prey[fish]
+        angles.append(abs(np.degrees(wrap(esc - np.arctan2(to[1], to[0])))))
+    angles = np.array(angles)
+    share = np.mean((angles >= 90.0 - 1e-6) & (angles <= 180.0 + 1e-6))
+    assert share > 0.6, (share, angles)
+
+
+def test_distance_to_nearby_prey_rises_within_one_second_of_an_attack(runs):
+    """biology.md, flash expansion (Partridge 1982): within 1 s of an attack the mean distance
+    from the predator to the prey near it (its 10 nearest live prey) rises above its value at
+    the attack, and by more than in the same run without flee and startle."""
+
+    def rise(r, onsets):
+        out = []
+        for ta in onsets:
+            k = int(round(ta / DT))
+            if ta > STOP or k + int(1.0 / DT) >= len(r["watched"]):
+                continue
+
+            def near(j):
+                prey, alive, pred = r["watched"][j]
+                return np.sort(np.linalg.norm(prey[alive] - pred, axis=1))[:10].mean()
+
+            d0 = near(k)
+            out.append(max(near(j) for j in range(k + 1, k + int(1.0 / DT) + 1)) - d0)
+        return np.array(out)
+
+    onsets = attack_times(runs[True][1])  # the control run is identical up to the first reaction
+    with_flee = rise(runs[True][1], onsets)
+    without = rise(runs[False][1], onsets)
+    assert with_flee.size >= 1 and without.size >= 1
+    # an attack from the blind sector behind the school is noticed late (biology.md), so most
+    # attacks, not all, open the gap within the second
+    assert np.mean(with_flee > 0) > 0.5 and with_flee.mean() > 0, with_flee
+    assert with_flee.mean() > without.mean(), (with_flee, without)
+
+
+def test_captures_are_recorded_and_the_caught_prey_stop(runs):
+    """Issue 4, predators: a catch is a capture event (value = predator index) and the prey dies:
+    alive False, it stops, and the observables count it out."""
+    sc, r = runs[True]
+    ev = r["events"]
+    cap = ev["kind"] == 2
+    assert cap.sum() >= 1
+    prey = sc.groups[0]
+    dead = np.flatnonzero(~prey.alive)
+    assert sorted(ev["fish"][cap].astype(int)) == sorted(dead.tolist())
+    assert np.all(ev["value"][cap] == 0)
+    assert np.allclose(prey.velocity[dead], 0.0)
+    assert r["sprat"]["alive"][-1] == 300 - cap.sum()
+
+
+def test_polarization_recovers_within_10_s_after_the_predator_leaves(runs):
+    """biology.md, predator response (Hall et al. 1986: the school re-forms behind the predator);
+    Tunstrøm et al. 2013 order parameter: polarization above 0.6 within 10 s of the predator leaving."""
+    sc, r = runs[True]
+    t = r["time"]
+    pol = r["sprat"]["polarization"]
+    assert pol[(t > 3.0) & (t < STOP)].min() < 0.95  # the attacks did disturb the school
+    prey_pos = [w[0] for w in r["watched"]]
+    pred_pos = np.array([w[2] for w in r["watched"]])
+    gone = [k for k in range(len(t)) if t[k] >= STOP
+            and np.linalg.norm(prey_pos[k] - pred_pos[k], axis=1).min() > 8 * 0.1]
+    assert gone, "the predator never left"
+    k0 = gone[0]
+    window = (t >= t[k0]) & (t <= t[k0] + 10.0)
+    assert pol[window].max() > 0.6

@@ -31,8 +31,8 @@ NCTL = 23
 
 # species parameter vector
 (P_AMP, P_LAMBDA, P_FMAX, P_FRATE, P_ATIME, P_SLIP, P_SGAIN, P_MAXBIAS, P_TBEND, P_TBT, P_TST, P_TTOL, P_TWAVE,
- P_RBEND, P_RS1, P_RS2, P_RRET, P_RBURST, P_RBT, P_MAXPITCH, P_PRATE, P_RMIN, P_TRECOIL, P_RBAMP) = range(24)
-NPAR = 24
+ P_RBEND, P_RS1, P_RS2, P_RRET, P_RBURST, P_RBT, P_MAXPITCH, P_PRATE, P_RMIN, P_TRECOIL, P_RBAMP, P_SPGAIN) = range(25)
+NPAR = 25
 
 EVENT_NONE, EVENT_TURN, EVENT_RAPID = -1, 0, 1
 
@@ -51,6 +51,7 @@ def species_parameters(body) -> np.ndarray:
     p[P_ATIME] = g.amplitude_time
     p[P_SLIP] = g.slip
     p[P_SGAIN] = g.speed_gain
+    p[P_SPGAIN] = g.speed_p_gain
     p[P_MAXBIAS] = g.max_bias
     p[P_TBEND] = np.radians(t.bend)
     p[P_TBT] = t.bend_time
@@ -210,6 +211,7 @@ def control(ctl, theta, yaw, pitch, surge, length, alive,
             else:  # rapid start: 1 bend into the C, 2 return stroke, 3 recover into the burst
                 if done and stage == 1:
                     c[STAGE] = 2.0
+                    c[FADE0] = 0.0
                     _ramp(c, p[P_RS2] * L, -c[BEND] * p[P_RRET], 0.0)
                 elif done and stage == 2:
                     c[STAGE] = 3.0
@@ -229,6 +231,8 @@ def control(ctl, theta, yaw, pitch, surge, length, alive,
                         c[MODE] = STEADY
                         c[STAGE] = 0.0
 
+        mode = int(c[MODE])  # a manoeuvre may have handed over to another this step
+
         # --- tail-beat frequency: speed controller or direct
         if not alive[f]:
             f_target = 0.0
@@ -236,10 +240,13 @@ def control(ctl, theta, yaw, pitch, surge, length, alive,
         elif np.isnan(c_speed[f]):
             f_target = c_freq[f]
         else:
+            # PI on the speed error in BL/s, fed forward by the expected slip
             err_u = (c_speed[f] - surge[f]) / L
             f_ff = c_speed[f] / (p[P_SLIP] * p[P_LAMBDA] * L)
-            f_target = f_ff + c[SPEED_I]
-            if 0.0 < f_target < p[P_FMAX] or f_target * err_u < 0.0:  # no wind-up against the limits
+            f_target = f_ff + p[P_SPGAIN] * err_u + c[SPEED_I]
+            # integrate only near the target and inside the limits, so the slow
+            # rise from rest does not wind the integral up
+            if abs(err_u) < 0.25 and (0.0 < f_target < p[P_FMAX] or f_target * err_u < 0.0):
                 c[SPEED_I] += p[P_SGAIN] * err_u * dt
         if c[BURST] > 0.0:
             f_target = max(f_target, p[P_RBURST] * c[BURST])

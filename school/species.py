@@ -86,8 +86,9 @@ class Gait(Strict):
     max_frequency: float = Field(14.0, gt=0.0, le=40.0, description="Hz, cap of the speed controller")
     frequency_rate: float = Field(20.0, gt=0.0, le=1000.0, description="Hz/s, slew limit of the frequency")
     amplitude_time: float = Field(0.15, gt=0.0, le=10.0, description="s, time constant of amplitude changes")
-    slip: float = Field(0.6, gt=0.05, le=1.0, description="expected U/V, feed-forward of the speed controller")
-    speed_gain: float = Field(2.0, ge=0.0, le=100.0, description="1/s, integral gain of the speed controller (per BL)")
+    slip: float = Field(0.52, gt=0.05, le=1.0, description="expected U/V, feed-forward of the speed controller")
+    speed_gain: float = Field(2.0, ge=0.0, le=100.0, description="Hz/s per BL/s of error, integral gain of the speed controller")
+    speed_p_gain: float = Field(3.0, ge=0.0, le=100.0, description="Hz per BL/s of error, proportional gain")
     max_bias: float = Field(1.5, ge=0.0, le=10.0, description="largest curvature bias, 1/L")
 
 

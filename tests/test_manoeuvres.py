@@ -1,0 +1,154 @@
+"""Turns, rapid starts, speed control, bias and climb (issue 2, Acceptance: Turns, Rapid start)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from school import measure
+from school.commands import RAPID_START, STEADY, TURN
+from school.simulation import Simulation
+from school.species import Body
+
+FLEX = np.radians(Body().flexibility)
+
+
+@pytest.mark.parametrize("angle", [30, 90, 150, -90])
+def test_turn_reaches_the_commanded_heading(angle):
+    """Issue 2: commanded turns of 30°, 90° and 150° (and −90°) end within ±10° of the
+    command, by feedback; the flexibility limit holds throughout."""
+    r = measure.turn(np.radians(angle))
+    assert abs(np.degrees(r.heading_change) - angle) <= 10.0
+    assert r.max_joint <= FLEX + 1e-12
+
+
+def test_fast_turn_radius():
+    """Webb 1983 (biology.md: 0.11–0.18 L): in a fast 90° turn the centre-of-mass path has a
+    minimum radius of curvature between 0.1 and 1 L."""
+    r = measure.turn(np.radians(90), frequency=6.0, strength=1.0)
+    assert 0.1 <= r.min_radius / 0.3 <= 1.0
+
+
+def test_weak_turn_is_gentler():
+    """Issue 2 §3: the bend is scaled by the commanded strength: a half-strength turn
+    still reaches its heading, along a wider path."""
+    strong = measure.turn(np.radians(90), strength=1.0)
+    weak = measure.turn(np.radians(90), strength=0.5)
+    assert abs(np.degrees(weak.heading_change) - 90) <= 10.0
+    assert weak.min_radius > strong.min_radius
+
+
+@pytest.fixture(scope="module")
+def escapes():
+    return {a: measure.rapid_start(np.radians(a)) for a in (30, 90, 150, -120, 180)}
+
+
+def test_rapid_start_acceleration(escapes):
+    """Webb 1978, Harper & Blake 1990 (biology.md: 22.7–245 m/s²): peak acceleration of a
+    rapid start from cruising, L = 0.3 m, between 20 and 150 m/s²."""
+    for a, r in escapes.items():
+        assert 20.0 <= r.peak_acceleration <= 150.0, (a, r.peak_acceleration)
+
+
+def test_rapid_start_speed(escapes):
+    """Harper & Blake 1990 (biology.md: escapes end at 7–19 BL/s): speed at least 5 BL/s
+    0.2 s after the start, and below the 10 BL/s burst maximum of Videler & Wardle 1991."""
+    for a, r in escapes.items():
+        assert 5.0 <= r.speed_at / 0.3 <= 10.0, (a, r.speed_at)
+
+
+def test_rapid_start_heading(escapes):
+    """Issue 2: the final heading is within ±20° of the commanded escape direction."""
+    for a, r in escapes.items():
+        err = (np.degrees(r.heading_change) - a + 180.0) % 360.0 - 180.0
+        assert abs(err) <= 20.0, (a, np.degrees(r.heading_change))
+
+
+def test_rapid_start_flexibility(escapes):
+    """Issue 2: the flexibility limit holds on every rapid-start shape."""
+    for r in escapes.values():
+        assert r.max_joint <= FLEX + 1e-12
+
+
+def test_rapid_start_stages_scale_with_length(escapes):
+    """Webb 1978 (biology.md: stage durations scale linearly with length): stages 1 and 2
+    together last 30–120 ms at L = 0.3 m, and half as long at L = 0.15 m."""
+    t3 = escapes[90].stage_time
+    assert 0.030 <= t3 <= 0.120
+    small = measure.rapid_start(np.radians(90), length=0.15, dt=0.001, settle=0.5)
+    assert small.stage_time == pytest.approx(0.5 * t3, rel=0.05)
+
+
+def test_speed_controller_reaches_target_speed():
+    """Issue 2 §6: a speed controller turns a target speed into a tail-beat frequency
+    (within 3 % after 6 s, from rest, for 1–3 BL/s)."""
+    sim = Simulation(dt=0.002)
+    targets = np.array([1.0, 2.0, 3.0]) * 0.3
+    g = sim.add_group("fish", Body(), 3, position=[[0, 0, 0], [0, 3, 0], [0, 6, 0]])
+    g.commands.speed[:] = targets
+    for _ in range(3000):
+        sim.step()
+    u = np.zeros(3)
+    for _ in range(500):
+        sim.step()
+        u += g.surge / 500
+    np.testing.assert_allclose(u, targets, rtol=0.03)
+
+
+def test_curvature_bias_turns_gently():
+    """Issue 2 §3: a curvature bias turns the cruising fish gently, toward its sign,
+    at a rate that grows with the bias."""
+    sim = Simulation(dt=0.002)
+    g = sim.add_group("fish", Body(), 3, position=[[0, 0, 0], [0, 3, 0], [0, 6, 0]])
+    g.commands.frequency[:] = 4.0
+    g.commands.bias[:] = [0.2, 0.5, -0.5]
+    for _ in range(1000):
+        sim.step()
+    y0 = g.yaw.copy()
+    for _ in range(1000):
+        sim.step()
+    rate = np.degrees(g.yaw - y0) / 2.0
+    assert 0 < rate[0] < rate[1] and rate[2] < 0
+    assert abs(rate[1]) < 90.0  # gentle: slower than a commanded turn
+    assert np.all(g.mode == STEADY)
+
+
+def test_climb_pitches_within_the_limit():
+    """Issue 2 §5: depth changes by pitching the swimming plane toward a commanded climb
+    angle, within the species limit (40° default); there is no roll."""
+    sim = Simulation(dt=0.002)
+    g = sim.add_group("fish", Body(), 2, position=[[0, 0, 0], [0, 3, 0]])
+    g.commands.frequency[:] = 5.0
+    g.commands.climb[:] = [np.radians(20), np.radians(80)]
+    z0 = g.position[:, 2].copy()
+    for _ in range(2000):
+        sim.step()
+    np.testing.assert_allclose(np.degrees(g.pitch), [20.0, 40.0], atol=1e-6)
+    assert np.all(g.position[:, 2] > z0 + 0.1)
+    # no roll: what is left of the backbone after its part along the heading is horizontal
+    r = g.backbone - g.position[:, None, :]
+    off = r - (r * g.heading[:, None, :]).sum(-1, keepdims=True) * g.heading[:, None, :]
+    np.testing.assert_allclose(off[..., 2], 0.0, atol=1e-12)
+    assert np.abs(off).max() > 1e-3  # it does bend sideways
+
+
+def test_mode_changes_never_jump():
+    """Issue 2 §3: mode changes blend and no angle jumps between steps: through steady →
+    turn → rapid start (interrupting the turn) → steady, the largest per-step angle change
+    halves when dt halves, as it does for any continuous motion."""
+    worst = []
+    for dt in (0.001, 0.0005):
+        sim = Simulation(dt=dt)
+        g = sim.add_group("fish", Body(), 1)
+        g.commands.frequency[:] = 5.0
+        prev = g.theta.copy()
+        jump = 0.0
+        for i in range(int(2.0 / dt)):
+            t = i * dt
+            g.commands.mode[:] = TURN if abs(t - 0.5) < dt / 2 else (RAPID_START if abs(t - 0.65) < dt / 2 else STEADY)
+            g.commands.turn[:], g.commands.escape[:] = 1.5, g.yaw - 2.0
+            sim.step()
+            jump = max(jump, float(np.abs(g.theta - prev).max()))
+            prev = g.theta.copy()
+        worst.append(jump)
+    assert worst[0] / worst[1] > 1.7

@@ -356,12 +356,12 @@ class Recorder:
 
     def add_events(self, time, species, fish, kind, value) -> None:
         """Queue events (arrays of equal length, or scalars): time s, species index, fish index, kind code, value."""
-        t = np.atleast_1d(np.asarray(time, np.float64))
-        n = t.shape[0]
-        if n == 0:
+        n = max(np.size(a) for a in (time, species, fish, kind, value))  # a scalar time broadcasts over fish
+        if n == 0 or np.size(time) == 0:
             return
         b = lambda a, dt: np.broadcast_to(np.asarray(a, dt), (n,))  # noqa: E731
-        self._events.append((t, b(species, np.int32), b(fish, np.int32), b(kind, np.int8), b(value, np.float64)))
+        self._events.append((b(time, np.float64), b(species, np.int32), b(fish, np.int32), b(kind, np.int8),
+                             b(value, np.float64)))
 
     @property
     def events_total(self) -> int:

@@ -30,20 +30,21 @@ from .errors import NonFiniteStateError, UnstableSettingError
 from .species import Body
 
 EVENT_NAMES = ("turn_start", "rapid_start", "capture")
-FLUID_MARGIN = 12.0  # allowed dt·λ of the explicit fluid damping; blow-up measured at ≈ 23
+FLUID_MARGIN = 25.0  # allowed dt·λ of the explicit fluid damping estimate (accuracy, not stability)
 
 
 def max_dt(body: Body, length: float | None = None, water_density: float = 1000.0) -> float:
-    """Largest stable physics step (s) for fish of ``body`` at ``length`` m.
+    """Largest physics step (s) that resolves fish of ``body`` at ``length`` m.
 
-    The fluid forces are explicit: each is a damping of rate λ = (∂F/∂v)/M
-    on the rigid motion, estimated here at the fastest motion the body makes
-    (the tail at the largest frequency, or the rapid-start bend). That
-    estimate is pessimistic: ``scripts/stability.py`` finds the first
-    blow-up at dt·λ ≈ 23 for L = 0.03–0.3 m (14 Hz beat, then a 180° rapid
-    start), so we allow dt·λ ≤ ``FLUID_MARGIN`` = 12, about half of it. The
-    step must also resolve the tail beat (20 steps a beat) and the rapid
-    start (4 steps a stage).
+    With impulses capped (see :mod:`school.dynamics`) the step no longer
+    blows up, so this bound is about accuracy. The fluid forces are explicit:
+    each is a damping of rate λ = (∂F/∂v)/M on the rigid motion, estimated
+    here at the fastest motion the body makes (the tail at the largest
+    frequency, or the rapid-start bend). The estimate is pessimistic; at
+    dt·λ ≤ ``FLUID_MARGIN`` = 25 speeds stay within 4 % of the converged
+    ones and rapid-start peak accelerations within 25 % (``scripts/stability.py``).
+    The step must also resolve the tail beat (10 steps a beat) and the
+    rapid start (3 steps for stage 1).
     """
     L = float(length if length is not None else body.length)
     t = bodymod.build_tables(body)
@@ -62,8 +63,8 @@ def max_dt(body: Body, length: float | None = None, water_density: float = 1000.
     lam_yaw = damp * (0.55 * L) ** 2 / inertia.sum()
     lam = max(lam_lin, lam_yaw)
     dt_fluid = FLUID_MARGIN / lam if lam > 0 else np.inf
-    dt_beat = 1.0 / (20.0 * body.gait.max_frequency)
-    dt_start = body.rapid_start.stage1_time * L / 4.0
+    dt_beat = 1.0 / (10.0 * body.gait.max_frequency)
+    dt_start = body.rapid_start.stage1_time * L / 3.0
     return float(min(dt_fluid, dt_beat, dt_start))
 
 

@@ -122,53 +122,52 @@ def build_tables(body: Body, samples: int = 24) -> BodyTables:
     )
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True)
 def _shape_one(theta, mass, rest, ds, out):
     """Body-frame control points (n+1, 2) of one fish from its angles.
 
     Centre of mass at the origin, best-fit rotation onto ``rest`` (both in
-    units of ``ds``·n, i.e. body lengths times the fish's length).
+    units of ``ds``·n, i.e. body lengths times the fish's length). One pass
+    chains the points and gathers the mass moments; the rest shape is centred
+    with the same masses, so the fit needs no centred copy.
     """
     n = theta.shape[0]
+    scale = ds * n
     x = 0.0
     y = 0.0
     out[0, 0] = 0.0
     out[0, 1] = 0.0
+    mt = 0.0
+    cx = 0.0
+    cy = 0.0
+    sc = 0.0
+    ss = 0.0
     for i in range(n):
+        x0 = x
+        y0 = y
         x -= ds * np.cos(theta[i])
         y += ds * np.sin(theta[i])
         out[i + 1, 0] = x
         out[i + 1, 1] = y
-    mt = 0.0
-    cx = 0.0
-    cy = 0.0
-    for i in range(n):
         m = mass[i]
+        px = 0.5 * (x0 + x)
+        py = 0.5 * (y0 + y)
+        rx = 0.5 * (rest[i, 0] + rest[i + 1, 0]) * scale
+        ry = 0.5 * (rest[i, 1] + rest[i + 1, 1]) * scale
         mt += m
-        cx += m * 0.5 * (out[i, 0] + out[i + 1, 0])
-        cy += m * 0.5 * (out[i, 1] + out[i + 1, 1])
-    cx /= mt
-    cy /= mt
-    for i in range(n + 1):
-        out[i, 0] -= cx
-        out[i, 1] -= cy
-    # Procrustes: the rotation α that best maps rest onto the shape.
-    sc = 0.0
-    ss = 0.0
-    for i in range(n):
-        m = mass[i]
-        px = 0.5 * (out[i, 0] + out[i + 1, 0])
-        py = 0.5 * (out[i, 1] + out[i + 1, 1])
-        rx = 0.5 * (rest[i, 0] + rest[i + 1, 0]) * ds * n
-        ry = 0.5 * (rest[i, 1] + rest[i + 1, 1]) * ds * n
+        cx += m * px
+        cy += m * py
         sc += m * (rx * px + ry * py)
         ss += m * (rx * py - ry * px)
+    cx /= mt
+    cy /= mt
+    # Procrustes: the rotation α that best maps rest onto the shape.
     a = np.arctan2(ss, sc)
     c = np.cos(a)
     s = np.sin(a)
     for i in range(n + 1):
-        px = out[i, 0]
-        py = out[i, 1]
+        px = out[i, 0] - cx
+        py = out[i, 1] - cy
         out[i, 0] = c * px + s * py
         out[i, 1] = -s * px + c * py
 
@@ -185,21 +184,26 @@ def shapes(theta, length, mass, rest, out):
         _shape_one(theta[f], mass, rest, length[f] / n, out[f])
 
 
-@njit(cache=True, parallel=True)
-def enforce_flexibility(theta, limit):
-    """Clamp every joint of theta (N, n) to |θ_{i+1} − θ_i| ≤ limit (rad).
+@njit(cache=True, inline="always")
+def clamp_joints(row, limit):
+    """Clamp one fish's angles ``row`` (n,) to |θ_{i+1} − θ_i| ≤ limit (rad).
 
     The joint differences are clipped head to tail and re-accumulated, so the
     bend elsewhere keeps its local shape.
     """
-    n = theta.shape[1]
+    prev = row[0]
+    for i in range(1, row.shape[0]):
+        d = row[i] - prev
+        prev = row[i]
+        if d > limit:
+            d = limit
+        elif d < -limit:
+            d = -limit
+        row[i] = row[i - 1] + d
+
+
+@njit(cache=True, parallel=True)
+def enforce_flexibility(theta, limit):
+    """Clamp every fish of theta (N, n) with :func:`clamp_joints`."""
     for f in prange(theta.shape[0]):
-        prev = theta[f, 0]
-        for i in range(1, n):
-            d = theta[f, i] - prev
-            prev = theta[f, i]
-            if d > limit:
-                d = limit
-            elif d < -limit:
-                d = -limit
-            theta[f, i] = theta[f, i - 1] + d
+        clamp_joints(theta[f], limit)

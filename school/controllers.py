@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .body import clamp_joints
 from .commands import RAPID_START, STEADY, TURN
 
 # ctl columns
@@ -109,19 +110,19 @@ def _start_stroke(c, err, strength, p, length):
 
 
 @njit(cache=True, parallel=True)
-def control(ctl, theta, yaw, pitch, surge, length, alive,
+def control(ctl, theta, yaw, pitch, q, length, alive,
             c_mode, c_speed, c_freq, c_turn, c_escape, c_climb, c_strength, c_bias,
-            p, env, denv, s_mid, turn_w, rs_w, dt, event_kind, event_value):
+            p, env, denv, s_mid, turn_w, rs_w, flex, dt, event_kind, event_value):
     """Advance every fish's controller by dt and write its new angles.
 
     ctl (N, NCTL); theta (N, n) rad, output; yaw, pitch (N,) rad (pitch is
-    advanced here toward the climb command); surge (N,) m/s; length (N,) m;
+    advanced here toward the climb command); q (N,3) planar velocities (U_x, U_y, Ω); length (N,) m;
     alive (N,) bool; c_* the command arrays (N,); p (NPAR,) species
     parameters; env, denv, s_mid (n,) wave envelope, its slope and segment
     midpoints; turn_w, rs_w (n,) joint shares of the turn and rapid-start
     bends (entry i is the joint ahead of segment i; entry 0 unused, the rest
-    sum to 1); event_kind (N,) int8 and
-    event_value (N,) outputs.
+    sum to 1); flex the flexibility limit (rad), applied to every shape here;
+    event_kind (N,) int8 and event_value (N,) outputs.
     """
     n_fish, n = theta.shape
     k_wave = 2.0 * np.pi / p[P_LAMBDA]
@@ -241,7 +242,8 @@ def control(ctl, theta, yaw, pitch, surge, length, alive,
             f_target = c_freq[f]
         else:
             # PI on the speed error in BL/s, fed forward by the expected slip
-            err_u = (c_speed[f] - surge[f]) / L
+            surge = np.cos(yaw[f]) * q[f, 0] + np.sin(yaw[f]) * q[f, 1]
+            err_u = (c_speed[f] - surge) / L
             f_ff = c_speed[f] / (p[P_SLIP] * p[P_LAMBDA] * L)
             f_target = f_ff + p[P_SPGAIN] * err_u + c[SPEED_I]
             # integrate only near the target and inside the limits, so the slow
@@ -279,11 +281,18 @@ def control(ctl, theta, yaw, pitch, surge, length, alive,
             turn_share = 0.0
             if int(c[STAGE]) == 1:
                 turn_share = c[FADE0] * (1.0 - _smooth(c[T] / c[T_END]))
-        ph = c[PHASE]
+        # sin/cos of the wave's argument k·s_i − φ, advanced segment to segment
+        # by the angle-addition rule (the midpoints are evenly spaced)
+        arg0 = k_wave * s_mid[0] - c[PHASE]
+        sn = np.sin(arg0)
+        cs = np.cos(arg0)
+        step_s = np.sin(k_wave / n)
+        step_c = np.cos(k_wave / n)
         acc = 0.0
         for i in range(n):
             if i > 0:
                 acc += p[P_TBEND] * turn_share * turn_w[i] + p[P_RBEND] * rs_share * rs_w[i]
-            arg = k_wave * s_mid[i] - ph
-            slope = a * (denv[i] * np.sin(arg) + env[i] * k_wave * np.cos(arg))
+                sn, cs = sn * step_c + cs * step_s, cs * step_c - sn * step_s
+            slope = a * (denv[i] * sn + env[i] * k_wave * cs)
             theta[f, i] = np.arctan(slope) + acc + c[BIAS] * s_mid[i]
+        clamp_joints(theta[f], flex)

@@ -80,57 +80,61 @@ def advance(x_old, x_new, xdot, G, K, q, yaw, pitch, position, velocity, heading
         om = q[f, 2]
 
         # --- fluid forces at t, in the world plane
-        # lam sums each force's damping rate 2k|v|/m_eff on the rigid motion, with
-        # m_eff the inertia a force at offset r meets: 1/m_eff = 1/M + r²/I.
+        # The damping rate of each force, 2k|v|/m_eff with 1/m_eff = 1/M + r²/I,
+        # is summed in separable parts (l_t, l_n, l_r) so one pass serves.
         m_body = 0.0
         m_lat = 0.0
         inertia = 0.0
-        for j in range(n):
-            rx = 0.5 * (x_old[f, j, 0] + x_old[f, j + 1, 0])
-            ry = 0.5 * (x_old[f, j, 1] + x_old[f, j + 1, 1])
-            mj = rho_b * mass[j] * L3
-            aj = rho_w * added[j] * L3
-            m_body += mj
-            m_lat += mj + aj
-            inertia += (mj + aj) * (rx * rx + ry * ry)
-        lam = 0.0
+        l_t = 0.0
+        l_n = 0.0
+        l_r = 0.0
         fx = 0.0
         fy = 0.0
         mz = 0.0
+        inv_ds = n / L  # control points are exactly L/n apart
+        # world-plane offset and velocity of control point j, carried to j+1
+        bx = cy * x_old[f, 0, 0] - sy * x_old[f, 0, 1]
+        by = sy * x_old[f, 0, 0] + cy * x_old[f, 0, 1]
+        vbx = ux - om * by + cy * xdot[f, 0, 0] - sy * xdot[f, 0, 1]
+        vby = uy + om * bx + sy * xdot[f, 0, 0] + cy * xdot[f, 0, 1]
         for j in range(n):
-            # world-plane offsets and velocities of the control points j, j+1
-            ax = cy * x_old[f, j, 0] - sy * x_old[f, j, 1]
-            ay = sy * x_old[f, j, 0] + cy * x_old[f, j, 1]
+            ax = bx
+            ay = by
+            vax = vbx
+            vay = vby
             bx = cy * x_old[f, j + 1, 0] - sy * x_old[f, j + 1, 1]
             by = sy * x_old[f, j + 1, 0] + cy * x_old[f, j + 1, 1]
-            tx = ax - bx
-            ty = ay - by
-            tl = np.sqrt(tx * tx + ty * ty)
-            tx /= tl
-            ty /= tl
-            nx = -ty
-            ny = tx
-            vax = ux - om * ay + cy * xdot[f, j, 0] - sy * xdot[f, j, 1]
-            vay = uy + om * ax + sy * xdot[f, j, 0] + cy * xdot[f, j, 1]
             vbx = ux - om * by + cy * xdot[f, j + 1, 0] - sy * xdot[f, j + 1, 1]
             vby = uy + om * bx + sy * xdot[f, j + 1, 0] + cy * xdot[f, j + 1, 1]
+            tx = (ax - bx) * inv_ds
+            ty = (ay - by) * inv_ds
+            nx = -ty
+            ny = tx
             rx = 0.5 * (ax + bx)
             ry = 0.5 * (ay + by)
             vx = 0.5 * (vax + vbx)
             vy = 0.5 * (vay + vby)
             vt = vx * tx + vy * ty
             vn = vx * nx + vy * ny
-            kt = 0.5 * rho_w * hydro[H_CF] * wet[j] * L2
-            kn = 0.5 * rho_w * hydro[H_CD] * depth[j] * L2
-            ft = -kt * abs(vt) * vt
-            fn = -kn * abs(vn) * vn
-            r2 = (rx * rx + ry * ry) / inertia
-            lam += 2.0 * (kt * abs(vt) * (1.0 / m_body + r2) + kn * abs(vn) * (1.0 / m_lat + r2))
+            kt = 0.5 * rho_w * hydro[H_CF] * wet[j] * L2 * abs(vt)
+            kn = 0.5 * rho_w * hydro[H_CD] * depth[j] * L2 * abs(vn)
+            ft = -kt * vt
+            fn = -kn * vn
             sfx = ft * tx + fn * nx
             sfy = ft * ty + fn * ny
             fx += sfx
             fy += sfy
             mz += rx * sfy - ry * sfx
+            r2 = rx * rx + ry * ry
+            mj = rho_b * mass[j] * L3
+            aj = rho_w * added[j] * L3
+            m_body += mj
+            m_lat += mj + aj
+            inertia += (mj + aj) * r2
+            l_t += kt
+            l_n += kn
+            l_r += (kt + kn) * r2
+        lam = 2.0 * (l_t / m_body + l_n / m_lat + l_r / inertia)
         for k in range(n_fin):
             if not fin_on[k]:
                 continue
@@ -140,11 +144,8 @@ def advance(x_old, x_new, xdot, G, K, q, yaw, pitch, position, velocity, heading
             ay = sy * x_old[f, j, 0] + cy * x_old[f, j, 1]
             bx = cy * x_old[f, j + 1, 0] - sy * x_old[f, j + 1, 1]
             by = sy * x_old[f, j + 1, 0] + cy * x_old[f, j + 1, 1]
-            tx = ax - bx
-            ty = ay - by
-            tl = np.sqrt(tx * tx + ty * ty)
-            nx = -ty / tl
-            ny = tx / tl
+            nx = -(ay - by) * inv_ds
+            ny = (ax - bx) * inv_ds
             rx = ax + w * (bx - ax)
             ry = ay + w * (by - ay)
             dx = xdot[f, j, 0] + w * (xdot[f, j + 1, 0] - xdot[f, j, 0])
@@ -195,16 +196,15 @@ def advance(x_old, x_new, xdot, G, K, q, yaw, pitch, position, velocity, heading
         for i in range(n + 1):
             xdot[f, i, 0] = (x_new[f, i, 0] - x_old[f, i, 0]) / dt
             xdot[f, i, 1] = (x_new[f, i, 1] - x_old[f, i, 1]) / dt
+        bx = cy * x_new[f, 0, 0] - sy * x_new[f, 0, 1]
+        by = sy * x_new[f, 0, 0] + cy * x_new[f, 0, 1]
         for j in range(n):
-            ax = cy * x_new[f, j, 0] - sy * x_new[f, j, 1]
-            ay = sy * x_new[f, j, 0] + cy * x_new[f, j, 1]
+            ax = bx
+            ay = by
             bx = cy * x_new[f, j + 1, 0] - sy * x_new[f, j + 1, 1]
             by = sy * x_new[f, j + 1, 0] + cy * x_new[f, j + 1, 1]
-            tx = ax - bx
-            ty = ay - by
-            tl = np.sqrt(tx * tx + ty * ty)
-            nx = -ty / tl
-            ny = tx / tl
+            nx = -(ay - by) * inv_ds
+            ny = (ax - bx) * inv_ds
             rx = 0.5 * (ax + bx)
             ry = 0.5 * (ay + by)
             dxb = 0.5 * (xdot[f, j, 0] + xdot[f, j + 1, 0])

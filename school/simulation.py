@@ -2,7 +2,7 @@
 
 One step reads top to bottom, for each group:
 
-    commands ──▶ controllers (θ_i) ──▶ flexibility limit ──▶ kinematics (body-frame
+    commands ──▶ controllers (θ_i, within the flexibility limit) ──▶ kinematics (body-frame
     backbone) ──▶ propulsion + integration (pose, velocities, world backbone)
 
 Example
@@ -197,11 +197,10 @@ class Group:
     # -- one step ----------------------------------------------------------
     def step(self, dt: float) -> None:
         k, t, c = self.k, self.k.tables, self.commands
-        ctlmod.control(self.ctl, self.theta, self.yaw, self.pitch, self.surge, self.length, self.alive,
+        ctlmod.control(self.ctl, self.theta, self.yaw, self.pitch, self.q, self.length, self.alive,
                        c.mode, c.speed, c.frequency, c.turn, c.escape, c.climb, c.strength, c.bias,
-                       k.params, k.env, k.denv, t.s_mid, k.turn_w, k.rs_w, dt,
+                       k.params, k.env, k.denv, t.s_mid, k.turn_w, k.rs_w, k.flex, dt,
                        self.event_kind, self.event_value)
-        bodymod.enforce_flexibility(self.theta, k.flex)
         bodymod.shapes(self.theta, self.length, t.mass, t.rest, self.shape_new)
         advance(self.shape, self.shape_new, self.shape_rate, self.momentum, self.spin, self.q, self.yaw, self.pitch,
                 self.position, self.velocity, self.heading, self.backbone, self.length,
@@ -209,6 +208,9 @@ class Group:
                 t.fin_seg, t.fin_frac, t.fin_area, t.fin_planar, k.hydro, dt)
 
     def check_finite(self, time: float) -> None:
+        # one reduction per step: a NaN or inf anywhere makes the sum non-finite
+        if np.isfinite(self.position.sum() + self.q.sum()):
+            return
         bad = ~(np.isfinite(self.position).all(axis=1) & np.isfinite(self.q).all(axis=1))
         if bad.any():
             raise NonFiniteStateError(self.name, int(np.flatnonzero(bad)[0]), time)

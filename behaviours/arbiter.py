@@ -6,7 +6,8 @@ Whole-array numpy, per group:
 * |e| < ``turn_threshold`` → ``STEADY`` at the target speed u with the
   gentle curvature that closes e in ``steer_time`` s (yaw rate e/steer_time,
   so ``bias = e·L/(u·steer_time)`` in 1/L, clipped to ``max_bias``);
-* otherwise → ``TURN`` by ``turn = e`` with strength ``|e|/strength_angle``
+* otherwise, or while a turn is under way (so separation still acts on a
+  turning fish) → ``TURN`` by ``turn = e`` with strength ``|e|/strength_angle``
   (≥ ``min_strength``) and the same bias, for when the turn ends;
 * a predator closer (as perceived) than ``startle`` BL, outside the fish's
   refractory period → ``RAPID_START`` to the absolute yaw ``escape``, at an
@@ -84,6 +85,7 @@ def arbitrate(
     speed_range: tuple | None = None,
     can_startle: bool = True,
     steer_time: float = 0.1,
+    turning: np.ndarray | None = None,
 ) -> np.ndarray:
     """Write commands for the fish ``rows`` of a group; return who rapid-starts.
 
@@ -101,6 +103,8 @@ def arbitrate(
         (default ``cfg.min_speed``–``cfg.max_speed`` BL/s).
     can_startle : predators pass False.
     steer_time : s, used when ``cfg.steer_time`` is None (the behaviour period).
+    turning : (K,) bool, fish now in a turn: they get ``TURN`` whatever the error, which
+        retargets the turn (a ``STEADY`` would be ignored until it ends).
 
     Returns
     -------
@@ -114,6 +118,8 @@ def arbitrate(
     lo, hi = (cfg.min_speed * length, cfg.max_speed * length) if speed_range is None else speed_range
     speed = np.clip(np.sqrt(dx * dx + dy * dy + dz * dz), lo, hi)
     big = np.abs(err) >= np.radians(cfg.turn_threshold)
+    if turning is not None:
+        big |= turning
     big &= err != 0.0
     mode = np.where(big, TURN, STEADY).astype(np.int8)
     t_s = cfg.steer_time if cfg.steer_time is not None else steer_time

@@ -126,7 +126,7 @@ class Obstacles(_Table):
 
     weight: float = Field(5.0, ge=0.0)
     lookahead: float = Field(1.5, gt=0.0, description="s of travel at cruise speed (plus one BL)")
-    margin: float = Field(1.0, ge=0.0, description="BL of clearance kept from surfaces")
+    margin: float = Field(1.5, ge=0.0, description="BL of clearance of the centre of mass from surfaces (the head reaches ½ BL ahead)")
 
 
 class Containment(_Table):

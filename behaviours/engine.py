@@ -321,7 +321,8 @@ class Behaviour:
         acfg = cfg.arbiter.model_copy(update={"turn_threshold": 0.0}) if point else cfg.arbiter
         arbitrate(g.commands, rows, g.yaw[rows], desired, g.length[rows], acfg, st.arbiter, time,
                   threat_dist, threat_yaw, uniforms, speed_range=speed_range,
-                  can_startle=g.role != "predator", steer_time=self.period if cfg.model == "couzin" else 0.5)
+                  can_startle=g.role != "predator", steer_time=self.period if cfg.model == "couzin" else 0.5,
+                  turning=None if point else np.asarray(g.mode)[rows] == TURN)
         if point:  # a point agent's turn ends on its target heading; a bias would carry it past
             g.commands.bias[rows] = 0.0
 

@@ -1,0 +1,103 @@
+"""Export a run file: a USD stage for animation pipelines, or tidy tables for analysis.
+
+>>> from school.export import export
+>>> export("runs/school.h5", "shot.usdc")                                   # doctest: +SKIP
+>>> export("runs/school.h5", "crowd.usd", as_="instancer", frames="0:300")  # doctest: +SKIP
+>>> export("runs/school.h5", "tracks.csv")        # and tracks.events.csv   # doctest: +SKIP
+
+The output's extension chooses the format: ``.usd``, ``.usda``, ``.usdc`` (USD) or ``.csv``,
+``.parquet`` (tables; Parquet needs pyarrow). Only the run file is read. See ``docs/export.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import SchoolError
+from .files import ALLOWED, atomic, events_path, output_kind
+from .source import Source
+from .usd import REPRESENTATIONS
+
+
+@dataclass
+class ExportResult:
+    """What :func:`export` wrote: ``kind`` (usd|csv|parquet), ``path``, ``frames`` (run frame range),
+    ``fps`` (run frame rate), ``seconds`` (wall time), ``rows`` (track rows, tables only) and ``files``
+    (every file written, the events table included)."""
+
+    kind: str
+    path: Path
+    frames: range
+    fps: float
+    seconds: float
+    rows: int = 0
+    files: list = field(default_factory=list)
+
+
+def export(run_path, out_path, as_: str | None = None, per_fish: bool = False, frames=None,
+           progress: bool = False) -> ExportResult:
+    """Export a run file.
+
+    Parameters
+    ----------
+    run_path : str or Path
+        A run file written by ``school run``.
+    out_path : str or Path
+        ``.usd`` / ``.usda`` / ``.usdc``: a USD stage; ``.csv`` / ``.parquet``: a tracks table, with
+        the events table beside it (``TRACKS.events.csv``).
+    as_ : {'mesh', 'curves', 'instancer'}, optional
+        USD representation of the fish (default mesh). Not for tables.
+    per_fish : bool
+        USD mesh and curves: one prim per fish instead of one merged prim per species.
+    frames : None, 'A:B', 'A:B:S' or range
+        Run frames to export (Python slice rules, B exclusive); default all.
+    progress : bool
+        A tqdm progress bar on stderr.
+
+    Returns
+    -------
+    ExportResult
+
+    Raises
+    ------
+    SchoolError
+        A missing, corrupt, truncated or foreign run file; an empty or malformed frame range; an
+        unknown output type or representation; an option that does not apply; Parquet without pyarrow.
+    """
+    kind = output_kind(out_path)
+    out = Path(str(out_path))
+    if kind == "usd":
+        rep = "mesh" if as_ is None else as_
+        if rep not in REPRESENTATIONS:
+            raise SchoolError(f"{out}: --as {rep!r} (allowed: {', '.join(REPRESENTATIONS)})")
+    else:
+        if as_ is not None or per_fish:
+            raise SchoolError(f"{out}: --as and --per-fish choose a USD representation; a {kind} table has none "
+                              f"(allowed: an output ending in .usd, .usda or .usdc, or neither option)")
+        if kind == "parquet":
+            from .tables import _pyarrow
+
+            _pyarrow(out)      # fail before reading the run
+    t0 = time.perf_counter()
+    with Source(run_path, frames) as src:
+        files = [out]
+        rows = 0
+        if kind == "usd":
+            from .usd import write_usd
+
+            with atomic(out) as tmp:
+                write_usd(src, tmp, rep, per_fish, progress, label=out.name)
+        else:
+            from .tables import write_csv, write_parquet
+
+            ev = events_path(out)
+            writer = write_csv if kind == "csv" else write_parquet
+            with atomic(out) as tmp, atomic(ev) as tmp_ev:
+                rows = writer(src, tmp, tmp_ev, progress, label=out.name)
+            files.append(ev)
+        return ExportResult(kind, out, src.frames, src.rate, time.perf_counter() - t0, rows, files)
+
+
+__all__ = ["export", "ExportResult", "REPRESENTATIONS", "ALLOWED"]

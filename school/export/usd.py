@@ -1,0 +1,498 @@
+"""A run as a USD stage for animation pipelines (Houdini, Blender, Maya, Omniverse).
+
+Layout (``docs/export.md``)::
+
+    /School                        Xform, defaultPrim; school:time (s) per time code
+    /School/<species>              Xform per species (prey and predators), school:role, school:modeNames
+        Fish                       --as mesh: one merged Mesh (or fish_0000 ... with --per-fish)
+        Backbones                  --as curves: one linear BasisCurves, a curve per fish (or fish_0000 ...)
+        Instancer                  --as instancer: PointInstancer over Instancer/Prototypes/Fish
+    /School/Obstacles/Sphere_<k>   the spheres of the run's [world]
+
+Time code = run frame index; timeCodesPerSecond = the run's frame rate. Z is up, 1 unit = 1 m.
+Per fish: ``primvars:school:fish`` (id), ``primvars:school:mode`` (index into the species'
+``school:modeNames``, per frame) and ``primvars:school:alive`` (per frame).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SchoolError
+from .source import Source
+
+REPRESENTATIONS = ("mesh", "curves", "instancer")
+ROOT = "/School"
+
+
+def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """The renderer's colours are display (sRGB) values; USD's displayColor is linear."""
+    c = np.asarray(c, np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def surface_detail(n_fish: int) -> tuple[int, int]:
+    """(rings, ring_points) of the renderer's fish for a scene of n_fish (``Scene._build_fish``)."""
+    from ..viz.scene import LOD_FISH, Look
+
+    look = Look()
+    many = n_fish > LOD_FISH
+    return look.rings or (10 if many else 14), look.ring_points or (8 if many else 10)
+
+
+def species_colors(src: Source, k: int, sp, tpl) -> np.ndarray:
+    """Vertex colours (N·V, 3) linear 0..1 of species k, as the renderer tints them (``Scene._build_fish``)."""
+    from ..viz.color import fish_tints, vertex_colors
+    from ..viz.scene import Look
+
+    look = Look()
+    seed = int(src.run.seed) if src.run.seed >= 0 else 0
+    base = sp.color if sp.color is not None and sp.color.shape == (sp.count, 3) else np.full((sp.count, 3), 0.6)
+    tints = fish_tints(base, seed * 1009 + k, look.color_jitter)
+    return _srgb_to_linear(vertex_colors(tpl, tints, look.back_darkness) / 255.0).astype(np.float32)
+
+
+def body_frames(heading: np.ndarray) -> np.ndarray:
+    """Rotations (N, 3, 3), columns = forward, left, dorsal in world axes, for unit headings (N, 3).
+
+    The dorsal axis is the one ⟂ to the heading nearest world +z, as the surface kernel takes it.
+    """
+    f = np.asarray(heading, np.float64)
+    f = f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-12)
+    d = np.stack([-f[:, 2] * f[:, 0], -f[:, 2] * f[:, 1], 1.0 - f[:, 2] ** 2], axis=1)
+    nd = np.linalg.norm(d, axis=1)
+    vertical = nd < 1e-6
+    if vertical.any():   # a vertical fish: any horizontal dorsal axis (the kernel's choice)
+        fv = f[vertical]
+        d[vertical] = np.stack([1.0 - fv[:, 0] ** 2, -fv[:, 0] * fv[:, 1], -fv[:, 0] * fv[:, 2]], axis=1)
+        nd = np.linalg.norm(d, axis=1)
+    d /= nd[:, None]
+    return np.stack([f, np.cross(d, f), d], axis=2)
+
+
+def quaternions(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (N, 4) as (x, y, z, w) of rotations (N, 3, 3) (Shepperd's method)."""
+    m = R
+    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
+    case = np.argmax(np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1), axis=1)
+    q = np.empty((R.shape[0], 4))
+    for c in range(4):
+        i = case == c
+        if not i.any():
+            continue
+        a = m[i]
+        if c == 0:
+            s = 2.0 * np.sqrt(1.0 + tr[i])
+            q[i] = np.stack([(a[:, 2, 1] - a[:, 1, 2]) / s, (a[:, 0, 2] - a[:, 2, 0]) / s,
+                             (a[:, 1, 0] - a[:, 0, 1]) / s, 0.25 * s], axis=1)
+        elif c == 1:
+            s = 2.0 * np.sqrt(1.0 + a[:, 0, 0] - a[:, 1, 1] - a[:, 2, 2])
+            q[i] = np.stack([0.25 * s, (a[:, 0, 1] + a[:, 1, 0]) / s, (a[:, 0, 2] + a[:, 2, 0]) / s,
+                             (a[:, 2, 1] - a[:, 1, 2]) / s], axis=1)
+        elif c == 2:
+            s = 2.0 * np.sqrt(1.0 + a[:, 1, 1] - a[:, 0, 0] - a[:, 2, 2])
+            q[i] = np.stack([(a[:, 0, 1] + a[:, 1, 0]) / s, 0.25 * s, (a[:, 1, 2] + a[:, 2, 1]) / s,
+                             (a[:, 0, 2] - a[:, 2, 0]) / s], axis=1)
+        else:
+            s = 2.0 * np.sqrt(1.0 + a[:, 2, 2] - a[:, 0, 0] - a[:, 1, 1])
+            q[i] = np.stack([(a[:, 0, 2] + a[:, 2, 0]) / s, (a[:, 1, 2] + a[:, 2, 1]) / s, 0.25 * s,
+                             (a[:, 1, 0] - a[:, 0, 1]) / s], axis=1)
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def profile_widths(sp, n_points: int) -> np.ndarray:
+    """Full lateral width / L at n_points evenly spaced control points, head first (the mesh's outline)."""
+    from scipy.interpolate import PchipInterpolator
+
+    s = np.asarray(sp.profile_s, np.float64)
+    w = np.asarray(sp.profile_half_width, np.float64)
+    u = np.linspace(0.0, 1.0, n_points)
+    if s.ndim != 1 or s.size < 2 or w.shape != s.shape or np.any(np.diff(s) <= 0):
+        raise SchoolError(f"particles/{sp.name}: profile_s / profile_half_width are not a rising table "
+                          "(allowed: the species profile of docs/run-file.md)")
+    return 2.0 * np.maximum(PchipInterpolator(s, w)(np.clip(u, s[0], s[-1])), 0.0)
+
+
+class _Held:
+    """Author an int/bool per-fish value only at frames where it changes (USD holds them between samples)."""
+
+    def __init__(self):
+        self.last = None
+
+    def changed(self, value: np.ndarray) -> np.ndarray:
+        """Indices of fish whose value differs from the last authored one (all on the first call)."""
+        if self.last is None:
+            idx = np.arange(value.shape[0])
+        else:
+            idx = np.flatnonzero(value != self.last)
+        self.last = value.copy()
+        return idx
+
+
+class _Group:
+    """One species in one representation: defines its prims, then takes frames."""
+
+    def __init__(self, stage, path: str, sp, k: int, src: Source, per_fish: bool):
+        self.stage, self.path, self.sp, self.k, self.src, self.per_fish = stage, path, sp, k, src, per_fish
+        self.N = sp.count
+        self.length = np.asarray(sp.length, np.float64)
+        self.mode_held, self.alive_held = _Held(), _Held()
+        self.fish_paths = [f"{path}/fish_{i:0{max(4, len(str(self.N - 1)))}d}" for i in range(self.N)]
+        self.elements = ("backbone", "alive", "mode")
+
+    # -- per-fish attributes -------------------------------------------
+    def _fish_primvars(self, prim, fish: int):
+        from pxr import Sdf, UsdGeom
+
+        pv = UsdGeom.PrimvarsAPI(prim)
+        pv.CreatePrimvar("school:fish", Sdf.ValueTypeNames.Int, UsdGeom.Tokens.constant).Set(int(fish))
+        return (pv.CreatePrimvar("school:mode", Sdf.ValueTypeNames.Int, UsdGeom.Tokens.constant),
+                pv.CreatePrimvar("school:alive", Sdf.ValueTypeNames.Bool, UsdGeom.Tokens.constant))
+
+    def _merged_primvars(self, prim, interpolation: str, per_element: int):
+        """Per-fish primvars on a merged prim: values (N,), indexed to every point when per_element > 1."""
+        from pxr import Sdf, UsdGeom, Vt
+
+        pv = UsdGeom.PrimvarsAPI(prim)
+        out = []
+        for name, tp in (("school:fish", Sdf.ValueTypeNames.IntArray), ("school:mode", Sdf.ValueTypeNames.IntArray),
+                         ("school:alive", Sdf.ValueTypeNames.BoolArray)):
+            p = pv.CreatePrimvar(name, tp, interpolation)
+            if per_element > 1:
+                p.SetIndices(Vt.IntArray.FromNumpy(np.repeat(np.arange(self.N, dtype=np.int32), per_element)))
+            out.append(p)
+        out[0].Set(Vt.IntArray.FromNumpy(np.arange(self.N, dtype=np.int32)))
+        return out[1], out[2]
+
+    def held_states(self, t, mode: np.ndarray, alive: np.ndarray) -> None:
+        from pxr import Vt
+
+        mode = np.asarray(mode, np.int32)
+        alive = np.asarray(alive, bool)
+        if self.per_fish:
+            for i in self.mode_held.changed(mode):
+                self.fish_mode[i].Set(int(mode[i]), t)
+            for i in self.alive_held.changed(alive):
+                self.fish_alive[i].Set(bool(alive[i]), t)
+        else:
+            if self.mode_held.changed(mode).size:
+                self.mode_pv.Set(Vt.IntArray.FromNumpy(mode), t)
+            if self.alive_held.changed(alive).size:
+                self.alive_pv.Set(Vt.BoolArray.FromNumpy(alive), t)
+
+
+class _MeshGroup(_Group):
+    def define(self):
+        from pxr import UsdGeom, Vt
+
+        from ..viz.mesh import template_for_species
+
+        rings, ring_points = surface_detail(sum(s.count for s in self.src.species))
+        self.tpl = tpl = template_for_species(self.sp, rings, ring_points)
+        V = tpl.n_vertices
+        self.pts = np.zeros((self.N * V, 3), np.float32)
+        self.nrm = np.zeros((self.N * V, 3), np.float32)
+        colors = species_colors(self.src, self.k, self.sp, tpl)
+        faces = tpl.faces.astype(np.int32)
+
+        def topology(mesh, n):
+            mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+            mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)     # the template winds outward, CCW
+            mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(n * tpl.n_faces, 3, np.int32)))
+            idx = (faces[None] + (V * np.arange(n, dtype=np.int32))[:, None, None]).reshape(-1)
+            mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(idx))
+            mesh.CreateNormalsAttr().SetMetadata("interpolation", UsdGeom.Tokens.vertex)
+
+        if self.per_fish:
+            self.meshes = []
+            self.fish_mode, self.fish_alive = [], []
+            for i, p in enumerate(self.fish_paths):
+                m = UsdGeom.Mesh.Define(self.stage, p)
+                topology(m, 1)
+                m.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set(
+                    Vt.Vec3fArray.FromNumpy(colors[i * V:(i + 1) * V]))
+                mode, alive = self._fish_primvars(m.GetPrim(), i)
+                self.meshes.append((m.GetPointsAttr(), m.GetNormalsAttr(), m.GetExtentAttr()))
+                self.fish_mode.append(mode)
+                self.fish_alive.append(alive)
+        else:
+            m = UsdGeom.Mesh.Define(self.stage, f"{self.path}/Fish")
+            topology(m, self.N)
+            m.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set(Vt.Vec3fArray.FromNumpy(colors))
+            self.mode_pv, self.alive_pv = self._merged_primvars(m.GetPrim(), UsdGeom.Tokens.vertex, V)
+            self.mesh = m
+
+    def frame(self, t, data: dict) -> None:
+        from pxr import Vt
+
+        from ..viz.mesh import fill_surface
+
+        fill_surface(self.tpl, data["backbone"], self.length, data["alive"], self.pts, self.nrm)
+        V = self.tpl.n_vertices
+        if self.per_fish:
+            p3 = self.pts.reshape(self.N, V, 3)
+            lo, hi = p3.min(axis=1), p3.max(axis=1)
+            for i, (pa, na, ea) in enumerate(self.meshes):
+                pa.Set(Vt.Vec3fArray.FromNumpy(p3[i]), t)
+                na.Set(Vt.Vec3fArray.FromNumpy(self.nrm[i * V:(i + 1) * V]), t)
+                ea.Set(Vt.Vec3fArray.FromNumpy(np.stack([lo[i], hi[i]])), t)
+        else:
+            self.mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(self.pts), t)
+            self.mesh.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(self.nrm), t)
+            self.mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(
+                np.stack([self.pts.min(axis=0), self.pts.max(axis=0)])), t)
+        self.held_states(t, data["mode"], data["alive"])
+
+
+class _CurvesGroup(_Group):
+    def define(self):
+        from pxr import UsdGeom, Vt
+
+        P = int(self.sp.backbone.shape[2])
+        self.P = P
+        widths = (profile_widths(self.sp, P)[None, :] * self.length[:, None]).astype(np.float32)   # (N, P) m
+        self.half_w = 0.5 * widths.max(axis=1)                                                      # (N,)
+        color = _srgb_to_linear(np.asarray(self.sp.color if self.sp.color is not None and
+                                           self.sp.color.shape == (self.N, 3) else np.full((self.N, 3), 0.6)))
+
+        def define_curves(path, n):
+            c = UsdGeom.BasisCurves.Define(self.stage, path)
+            c.CreateTypeAttr(UsdGeom.Tokens.linear)
+            c.CreateCurveVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(n, P, np.int32)))
+            c.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
+            return c
+
+        if self.per_fish:
+            self.curves = []
+            self.fish_mode, self.fish_alive = [], []
+            for i, p in enumerate(self.fish_paths):
+                c = define_curves(p, 1)
+                c.CreateWidthsAttr(Vt.FloatArray.FromNumpy(widths[i]))
+                c.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
+                    Vt.Vec3fArray.FromNumpy(color[i:i + 1].astype(np.float32)))
+                mode, alive = self._fish_primvars(c.GetPrim(), i)
+                self.curves.append((c.GetPointsAttr(), c.GetExtentAttr()))
+                self.fish_mode.append(mode)
+                self.fish_alive.append(alive)
+        else:
+            c = define_curves(f"{self.path}/Backbones", self.N)
+            c.CreateWidthsAttr(Vt.FloatArray.FromNumpy(widths.reshape(-1)))
+            c.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform).Set(Vt.Vec3fArray.FromNumpy(color.astype(np.float32)))
+            self.mode_pv, self.alive_pv = self._merged_primvars(c.GetPrim(), UsdGeom.Tokens.uniform, 1)
+            self.curve = c
+
+    def frame(self, t, data: dict) -> None:
+        from pxr import Vt
+
+        bb = np.array(data["backbone"], np.float32)                  # (N, P, 3)
+        dead = ~np.asarray(data["alive"], bool)
+        bb[dead] = bb[dead, :1]                                      # a dead fish collapses onto its head, as drawn
+        lo = bb.min(axis=1) - self.half_w[:, None]
+        hi = bb.max(axis=1) + self.half_w[:, None]
+        if self.per_fish:
+            for i, (pa, ea) in enumerate(self.curves):
+                pa.Set(Vt.Vec3fArray.FromNumpy(bb[i]), t)
+                ea.Set(Vt.Vec3fArray.FromNumpy(np.stack([lo[i], hi[i]]).astype(np.float32)), t)
+        else:
+            self.curve.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(bb.reshape(-1, 3)), t)
+            self.curve.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(
+                np.stack([lo.min(axis=0), hi.max(axis=0)]).astype(np.float32)), t)
+        self.held_states(t, data["mode"], data["alive"])
+
+
+class _InstancerGroup(_Group):
+    """A PointInstancer over one straight prototype fish of unit length (scale = body length).
+
+    The prototype's origin is the centre of mass (the run's ``position``), +x its heading, +z its back.
+    """
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.elements = ("position", "heading", "backbone", "alive", "mode")
+
+    def head_offset(self) -> float:
+        """Distance head − position along the heading, in L, over the first exported frame (median)."""
+        i = self.src.frames.start
+        bb = np.asarray(self.sp.backbone[i], np.float64)
+        pos = np.asarray(self.sp.position[i], np.float64)
+        h = np.asarray(self.sp.heading[i], np.float64)
+        c = np.einsum("ij,ij->i", bb[:, 0] - pos, h) / self.length
+        return float(np.median(c)) if c.size else 0.5
+
+    def define(self):
+        from pxr import Sdf, UsdGeom, Vt
+
+        from ..viz.mesh import fill_surface, straight_backbone, template_for_species
+
+        rings, ring_points = surface_detail(1)
+        tpl = template_for_species(self.sp, rings, ring_points)
+        V = tpl.n_vertices
+        self.head = self.head_offset() if self.N else 0.5
+        bb = straight_backbone(tpl.segments, 1.0, head=(self.head, 0.0, 0.0))[None]
+        pts = np.zeros((V, 3), np.float32)
+        nrm = np.zeros((V, 3), np.float32)
+        fill_surface(tpl, bb, 1.0, True, pts, nrm)
+        self.radius = float(np.linalg.norm(pts, axis=1).max())
+
+        inst = UsdGeom.PointInstancer.Define(self.stage, f"{self.path}/Instancer")
+        UsdGeom.Scope.Define(self.stage, f"{self.path}/Instancer/Prototypes")
+        proto = UsdGeom.Mesh.Define(self.stage, f"{self.path}/Instancer/Prototypes/Fish")
+        proto.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        proto.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+        proto.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
+        proto.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(nrm)).SetMetadata("interpolation", UsdGeom.Tokens.vertex)
+        proto.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(tpl.n_faces, 3, np.int32)))
+        proto.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(tpl.faces.reshape(-1).astype(np.int32)))
+        proto.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(axis=0), pts.max(axis=0)])))
+        # The prototype carries the species' mean countershaded colour; each fish's tint rides on
+        # primvars:school:tint (a per-instance displayColor would flatten the countershading in Hydra).
+        colors = species_colors(self.src, self.k, self.sp, tpl) if self.N else np.zeros((0, 3), np.float32)
+        proto.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set(
+            Vt.Vec3fArray.FromNumpy(colors.reshape(max(self.N, 1), V, 3).mean(axis=0).astype(np.float32)
+                                    if self.N else np.full((V, 3), 0.6, np.float32)))
+        prim = inst.GetPrim()
+        inst.CreatePrototypesRel().SetTargets([proto.GetPath()])
+        inst.CreateProtoIndicesAttr(Vt.IntArray.FromNumpy(np.zeros(self.N, np.int32)))
+        inst.CreateIdsAttr(Vt.Int64Array.FromNumpy(np.arange(self.N, dtype=np.int64)))
+        tints = colors.reshape(self.N, V, 3).mean(axis=1) if self.N else np.zeros((0, 3), np.float32)
+        UsdGeom.PrimvarsAPI(prim).CreatePrimvar("school:tint", Sdf.ValueTypeNames.Color3fArray,
+                                                UsdGeom.Tokens.vertex).Set(Vt.Vec3fArray.FromNumpy(tints))
+        self.mode_pv, self.alive_pv = self._merged_primvars(prim, UsdGeom.Tokens.vertex, 1)
+        self.inst = inst
+        self.orient_f = inst.CreateOrientationsfAttr() if hasattr(inst, "CreateOrientationsfAttr") else None
+        self.invisible = _Held()
+
+    def frame(self, t, data: dict) -> None:
+        from pxr import Vt
+
+        pos = np.asarray(data["position"], np.float32)
+        q = quaternions(body_frames(data["heading"]))
+        scale = np.repeat(self.length[:, None], 3, axis=1).astype(np.float32)
+        inst = self.inst
+        inst.GetPositionsAttr().Set(Vt.Vec3fArray.FromNumpy(pos), t)
+        inst.GetOrientationsAttr().Set(Vt.QuathArray.FromNumpy(q.astype(np.float16)), t)
+        if self.orient_f is not None:     # full precision where the reader knows orientationsf
+            self.orient_f.Set(Vt.QuatfArray.FromNumpy(q.astype(np.float32)), t)
+        inst.GetScalesAttr().Set(Vt.Vec3fArray.FromNumpy(scale), t)
+        r = (self.radius * self.length)[:, None]
+        ext = np.stack([(pos - r).min(axis=0), (pos + r).max(axis=0)]) if self.N else np.zeros((2, 3))
+        inst.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(ext.astype(np.float32)), t)
+        alive = np.asarray(data["alive"], bool)
+        if self.invisible.changed(alive).size:
+            inst.GetInvisibleIdsAttr().Set(Vt.Int64Array.FromNumpy(np.flatnonzero(~alive).astype(np.int64)), t)
+        self.held_states(t, data["mode"], alive)
+
+
+GROUPS = {"mesh": _MeshGroup, "curves": _CurvesGroup, "instancer": _InstancerGroup}
+
+
+def _identifier(name: str, used: set) -> str:
+    from pxr import Tf
+
+    base = Tf.MakeValidIdentifier(name) or "species"
+    ident, n = base, 1
+    while ident in used or ident == "Obstacles":
+        ident, n = f"{base}_{n}", n + 1
+    used.add(ident)
+    return ident
+
+
+def _obstacles(stage, src: Source) -> None:
+    from pxr import Gf, UsdGeom, Vt
+
+    from ..viz.scene import Look
+
+    if not src.obstacles:
+        return
+    UsdGeom.Xform.Define(stage, f"{ROOT}/Obstacles")
+    color = _srgb_to_linear(np.asarray(Look().obstacle)).astype(np.float32)
+    for k, ob in enumerate(src.obstacles):
+        s = UsdGeom.Sphere.Define(stage, f"{ROOT}/Obstacles/Sphere_{k}")
+        r = float(ob.radius)
+        s.CreateRadiusAttr(r)
+        s.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.array([[-r] * 3, [r] * 3], np.float32)))
+        s.AddTranslateOp().Set(Gf.Vec3d(*ob.center))
+        s.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(Vt.Vec3fArray.FromNumpy(color[None]))
+
+
+def write_usd(src: Source, path, as_: str = "mesh", per_fish: bool = False, progress: bool = False,
+              label: str | None = None) -> None:
+    """Write the stage of ``src`` to ``path`` (.usd, .usda or .usdc; the file is written whole here).
+
+    Parameters
+    ----------
+    src : Source
+    path : str or Path
+    as_ : {'mesh', 'curves', 'instancer'}
+    per_fish : bool
+        One prim per fish instead of one merged prim per species (mesh and curves).
+    progress : bool
+        A tqdm bar over frames on stderr.
+    label : str, optional
+        Name shown on the bar (default the file name).
+    """
+    from pxr import Sdf, Usd, UsdGeom, Vt
+    from tqdm import tqdm
+
+    from .. import __version__
+
+    if as_ not in REPRESENTATIONS:
+        raise SchoolError(f"--as {as_!r} (allowed: {', '.join(REPRESENTATIONS)})")
+    if per_fish and as_ == "instancer":
+        raise SchoolError("--per-fish with --as instancer: an instancer has no fish prims "
+                          "(allowed: --per-fish with --as mesh or curves)")
+    stage = Usd.Stage.CreateNew(str(path))
+    if stage is None:
+        raise SchoolError(f"{path}: cannot create a USD stage there")
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(src.rate)
+    stage.SetFramesPerSecond(src.rate)
+    stage.SetStartTimeCode(float(src.frames[0]))
+    stage.SetEndTimeCode(float(src.frames[-1]))
+    root = UsdGeom.Xform.Define(stage, ROOT)
+    stage.SetDefaultPrim(root.GetPrim())
+    stage.GetRootLayer().customLayerData = {
+        "school:run": str(src.path), "school:software_version": __version__,
+        "school:run_software_version": src.run.software_version, "school:seed": int(src.run.seed),
+        "school:representation": as_, "school:per_fish": bool(per_fish)}
+    clock = root.GetPrim().CreateAttribute("school:time", Sdf.ValueTypeNames.Double)
+    clock.SetMetadata("documentation", "run time of this time code, s")
+
+    used: set = set()
+    groups = []
+    for k, sp in enumerate(src.species):
+        p = f"{ROOT}/{_identifier(sp.name, used)}"
+        x = UsdGeom.Xform.Define(stage, p).GetPrim()
+        x.CreateAttribute("school:species", Sdf.ValueTypeNames.String).Set(sp.name)
+        x.CreateAttribute("school:role", Sdf.ValueTypeNames.Token).Set(sp.role)
+        x.CreateAttribute("school:body", Sdf.ValueTypeNames.Token).Set(sp.body)
+        x.CreateAttribute("school:count", Sdf.ValueTypeNames.Int).Set(int(sp.count))
+        x.CreateAttribute("school:modeNames", Sdf.ValueTypeNames.TokenArray).Set(list(sp.mode.names))
+        x.CreateAttribute("school:length", Sdf.ValueTypeNames.FloatArray).Set(
+            Vt.FloatArray.FromNumpy(np.asarray(sp.length, np.float32)))
+        g = GROUPS[as_](stage, p, sp, k, src, per_fish)
+        g.define()
+        groups.append(g)
+    _obstacles(stage, src)
+
+    bar = tqdm(total=len(src.frames), unit="frame", desc=f"export {label or Path(str(path)).name}",
+               disable=not progress, leave=True, dynamic_ncols=True)
+    with bar:
+        for k0, idx in src.blocks():
+            blocks = [{e: src.read(g.sp, e, idx) for e in g.elements} for g in groups]
+            for j, i in enumerate(idx):
+                t = Usd.TimeCode(float(i))
+                clock.Set(float(src.times[k0 + j]), t)
+                with Sdf.ChangeBlock():
+                    for g, data in zip(groups, blocks):
+                        if g.N:
+                            g.frame(t, {e: a[j] for e, a in data.items()})
+                bar.update(1)
+    stage.GetRootLayer().Save()
+
+
+__all__ = ["write_usd", "REPRESENTATIONS", "body_frames", "quaternions", "profile_widths", "surface_detail",
+           "species_colors"]

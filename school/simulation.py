@@ -28,6 +28,7 @@ from .dynamics import advance
 from .envelopes import envelope
 from .errors import NonFiniteStateError, UnstableSettingError
 from .species import Body
+from .timing import NULL_TIMER
 
 EVENT_NAMES = ("turn_start", "rapid_start", "capture")
 FLUID_MARGIN = 25.0  # allowed dt·λ of the explicit fluid damping estimate (accuracy, not stability)
@@ -197,15 +198,19 @@ class Group:
     # -- one step ----------------------------------------------------------
     def step(self, dt: float) -> None:
         k, t, c = self.k, self.k.tables, self.commands
-        ctlmod.control(self.ctl, self.theta, self.yaw, self.pitch, self.q, self.length, self.alive,
-                       c.mode, c.speed, c.frequency, c.turn, c.escape, c.climb, c.strength, c.bias,
-                       k.params, k.env, k.denv, t.s_mid, k.turn_w, k.rs_w, k.flex, dt,
-                       self.event_kind, self.event_value)
-        bodymod.shapes(self.theta, self.length, t.mass, t.rest, self.shape_new)
-        advance(self.shape, self.shape_new, self.shape_rate, self.momentum, self.spin, self.q, self.yaw, self.pitch,
-                self.position, self.velocity, self.heading, self.backbone, self.length,
-                self.sim.water_density, self.body.density, t.mass, t.added, t.depth, t.wet,
-                t.fin_seg, t.fin_frac, t.fin_area, t.fin_planar, k.hydro, dt)
+        tm = self.sim.timer
+        with tm("controllers"):
+            ctlmod.control(self.ctl, self.theta, self.yaw, self.pitch, self.q, self.length, self.alive,
+                           c.mode, c.speed, c.frequency, c.turn, c.escape, c.climb, c.strength, c.bias,
+                           k.params, k.env, k.denv, t.s_mid, k.turn_w, k.rs_w, k.flex, dt,
+                           self.event_kind, self.event_value)
+        with tm("kinematics"):
+            bodymod.shapes(self.theta, self.length, t.mass, t.rest, self.shape_new)
+        with tm("propulsion+integration"):  # one fused kernel: one pass over memory
+            advance(self.shape, self.shape_new, self.shape_rate, self.momentum, self.spin, self.q, self.yaw, self.pitch,
+                    self.position, self.velocity, self.heading, self.backbone, self.length,
+                    self.sim.water_density, self.body.density, t.mass, t.added, t.depth, t.wet,
+                    t.fin_seg, t.fin_frac, t.fin_area, t.fin_planar, k.hydro, dt)
 
     def check_finite(self, time: float) -> None:
         # one reduction per step: a NaN or inf anywhere makes the sum non-finite
@@ -228,6 +233,7 @@ class Simulation:
         self.water_density = float(water_density)
         self.groups: list = []
         self.step_index = 0
+        self.timer = NULL_TIMER  # a school.timing.PhaseTimer here times the phases of each step
 
     @property
     def time(self) -> float:

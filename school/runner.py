@@ -180,7 +180,7 @@ def _open_resume(path: Path):
 
 
 def _check_frame(groups, time: float) -> None:
-    """Refuse to record a frame holding a non-finite value: the file keeps only the good frames."""
+    """Stop on any non-finite recorded quantity, before it reaches the file (every step: ~1 % of one)."""
     for g in groups:
         for what in ("position", "velocity", "heading", "backbone"):
             a = np.asarray(getattr(g, what))
@@ -313,6 +313,7 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
                 t0 = sim.time
                 bev = scene.pre_step()
                 sim.step()
+                _check_frame(groups, sim.time)  # the body checks its pose; this also covers backbones
                 for gi, g in enumerate(groups):
                     ek = g.event_kind
                     if ek.max() >= 0:
@@ -321,7 +322,6 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
                 if bev is not None:
                     _behaviour_events(rec, bev, groups, t0)
                 if sim.step_index == next_frame_step:
-                    _check_frame(groups, sim.time)
                     rec.record(sim.step_index, sim.time, groups)
                     k_next += 1
                     next_frame_step = scene.frame_step(k_next)

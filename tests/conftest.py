@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -29,15 +30,56 @@ def write_toml(tmp_path):
     return write
 
 
+@contextmanager
+def numba_threads(n: int = 1):
+    """Run numba's parallel kernels on ``n`` threads inside the block.
+
+    For runs of a few fish: thread start-up then dominates each kernel call,
+    and on a busy machine one thread is many times faster.
+    """
+    import numba
+
+    old = numba.get_num_threads()
+    numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(old)
+
+
 @pytest.fixture
 def school_cli():
-    """``school_cli(*args, **popen_kw)``: the `school` command as a subprocess (Popen), stdout/stderr piped."""
+    """``school_cli(*args, threads=1, **popen_kw)``: the `school` command as a subprocess (Popen),
+    stdout/stderr piped, numba on ``threads`` threads."""
 
-    def start(*args, **kw) -> subprocess.Popen:
+    def start(*args, threads: int = 1, **kw) -> subprocess.Popen:
         code = "import sys; from school.cli import main; sys.exit(main())"
+        kw.setdefault("env", {**os.environ, "NUMBA_NUM_THREADS": str(threads)})
         kw.setdefault("stdout", subprocess.PIPE)
         kw.setdefault("stderr", subprocess.PIPE)
         kw.setdefault("text", True)
         return subprocess.Popen([sys.executable, "-c", code, *map(str, args)], **kw)
 
     return start
+
+
+def small_scenario(duration: float = 2.0, count: int = 4) -> dict:
+    """A small valid scenario dict: ``count`` mackerel abreast, cruising, then a turn and a rapid start."""
+    return {
+        "simulation": {"duration": duration, "dt": 0.002, "frame_rate": 30.0, "seed": 5,
+                       "checkpoint_interval": 0.25},
+        "species": [{"name": "mackerel", "count": count, "length": 0.3, "length_jitter": 0.05,
+                     "initial": {"layout": "line", "spacing": 0.5, "heading": [1, 0, 0], "speed": 0.3}}],
+        "script": [
+            {"time": 0.0, "species": "mackerel", "command": "steady", "frequency": 4.0},
+            {"time": 0.4 * duration, "species": "mackerel", "fish": [0], "command": "turn", "angle": 60.0},
+            {"time": 0.6 * duration, "species": "mackerel", "fish": [count - 1], "command": "rapid_start",
+             "angle": -120.0},
+        ],
+    }
+
+
+@pytest.fixture
+def small_config():
+    """``small_config(duration=2.0, count=4) -> dict``: see :func:`small_scenario`."""
+    return small_scenario

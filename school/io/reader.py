@@ -14,6 +14,8 @@ Any file that is not a readable run file gives one :class:`SchoolError`.
 
 from __future__ import annotations
 
+import os
+import time as _time
 from pathlib import Path
 from typing import Any
 
@@ -357,12 +359,80 @@ def _open(path: Path) -> h5py.File:
     raise SchoolError(f"{path}: cannot open the HDF5 file ({_short(last)}); it is truncated or corrupt")
 
 
-def open_run(path: str | Path) -> Run:
+def _walk_all(f: h5py.File) -> None:
+    def visit(name, obj):
+        list(obj.attrs.keys())
+        if isinstance(obj, h5py.Dataset):
+            obj.shape, obj.dtype, obj.chunks
+
+    f.visititems(visit)
+
+
+PROBE_TIMEOUT = 10.0  # s; a sound file's structure walks in milliseconds
+_known_bad: dict[tuple, str] = {}
+
+
+def probe(path: str | Path, timeout: float | None = None) -> None:
+    """Walk every group, dataset and attribute name of ``path`` in a forked child first.
+
+    Corrupt HDF5 metadata can make the library loop forever or crash the
+    process, which no Python handler can catch; the child takes that risk.
+
+    Raises
+    ------
+    SchoolError
+        If the child hangs past ``timeout`` s or dies of a signal.
+    """
+    if not hasattr(os, "fork"):  # pragma: no cover - not on POSIX
+        return
+    timeout = PROBE_TIMEOUT if timeout is None else timeout
+    st = os.stat(path)
+    key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
+    if key in _known_bad:  # a file seen hanging once fails at once
+        raise SchoolError(_known_bad[key])
+    pid = os.fork()
+    if pid == 0:  # child: never returns into the caller's code
+        code = 3
+        try:
+            for kw in ({"swmr": True}, {}):
+                try:
+                    with h5py.File(path, "r", locking=False, **kw) as f:
+                        _walk_all(f)
+                    code = 0
+                    break
+                except (OSError, ValueError):
+                    continue
+        except BaseException:
+            code = 3
+        os._exit(code)
+    t0 = _time.monotonic()
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        if _time.monotonic() - t0 > timeout:
+            os.kill(pid, 9)
+            os.waitpid(pid, 0)
+            _known_bad[key] = (f"{path}: HDF5 cannot walk the file's structure within {timeout:g} s; "
+                               "its metadata is corrupt")
+            raise SchoolError(_known_bad[key])
+        _time.sleep(0.005)
+    if os.WIFSIGNALED(status):
+        _known_bad[key] = (f"{path}: reading the file's structure crashes HDF5 "
+                           f"(signal {os.WTERMSIG(status)}); its metadata is corrupt")
+        raise SchoolError(_known_bad[key])
+    # exit code 3: an ordinary HDF5 error, which the normal open reports in its own words
+
+
+def open_run(path: str | Path, check: bool = True) -> Run:
     """Open a run file lazily.
 
     Parameters
     ----------
     path : str or Path
+    check : bool
+        First walk the file's structure in a child process (:func:`probe`),
+        so that corrupt metadata cannot hang or crash the caller.
 
     Returns
     -------
@@ -373,7 +443,10 @@ def open_run(path: str | Path) -> Run:
     SchoolError
         If the file is missing, truncated, corrupt or not a school run file.
     """
-    return Run(path)
+    p = Path(path)
+    if check and p.exists() and h5py.is_hdf5(str(p)):
+        probe(p)
+    return Run(p)
 
 
 __all__ = ["open_run", "Run", "SpeciesData", "Element"]

@@ -100,7 +100,13 @@ class RunView:
         from ..io.reader import Run
 
         self._own = not isinstance(run, Run)
-        self.run = open_run(run) if self._own else run
+        try:
+            self.run = open_run(run) if self._own else run
+        except SchoolError as exc:
+            msg = str(exc)
+            if "allowed" not in msg:
+                msg += " (allowed: a run file written by `school run`)"
+            raise SchoolError(msg) from None
         self.path = Path(self.run.path)
         try:
             self.species = [self.run[name] for name in self.run.species]

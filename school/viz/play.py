@@ -62,6 +62,13 @@ class Player:
             raise SchoolError("school play needs a display (DISPLAY is not set); "
                               "use `school render RUN.h5 -o OUT.mp4` to render off screen")
         self.scene = Scene(run, size=size, camera=camera, off_screen=off_screen, look=look)
+        try:
+            self._setup()
+        except BaseException:
+            self.scene.close()
+            raise
+
+    def _setup(self) -> None:
         self.n_frames = self.scene.view.n_frames
         self.rate = run_frame_rate(self.scene.view)
         self.playing = False
@@ -160,7 +167,7 @@ class Player:
     def _update_hud(self) -> None:
         t = self.scene.view.times[self.frame]
         state = "playing" if self.playing else "paused"
-        self._hud.SetInput(f"t = {t:7.3f} s   frame {self.frame}/{self.n_frames - 1}   {self.speed:g}x {state}   "
+        self._hud.SetText(2, f"t = {t:7.3f} s   frame {self.frame}/{self.n_frames - 1}   {self.speed:g}x {state}   "
                            f"camera {self.scene.camera_mode}   [space +/- c 1-4 arrows]")
 
     def _show(self) -> None:

@@ -217,6 +217,23 @@ class Scene:
                                   show_scalar_bar=False, name="seabed")
         self._fog(a, self.look.seabed_fog)
 
+    def reshape_fish(self) -> None:
+        """Re-read every species' outline, fins and lengths from the view and redraw the current frame.
+
+        For live views whose species change shape (the modelling mode's profile and length sliders):
+        segments and fins must stay, so the mesh keeps its connectivity, colours and actor.
+        """
+        groups = []
+        for sp, tpl, offset, _ in self._groups:
+            new = template_for_species(sp, tpl.rings, tpl.ring_points)
+            if new.n_vertices != tpl.n_vertices or new.n_faces != tpl.n_faces:
+                raise SchoolError(f"{self.view.path}: species {sp.name!r}: the new outline changes the mesh "
+                                  "(allowed: the same segments and fins)")
+            groups.append((sp, new, offset, np.asarray(sp.length, np.float64)))
+        self._groups = groups
+        if self.frame >= 0:
+            self.update(self.frame)
+
     # -- camera --------------------------------------------------------
     @property
     def camera_mode(self) -> str:

@@ -185,6 +185,7 @@ class Player:
                                            title="frame", fmt="%.0f", pointa=(0.1, 0.06), pointb=(0.9, 0.06),
                                            style="modern", interaction_event="always")
         for key, fn in self.keys.items():
+            p.iren.clear_events_for_key(key, raise_on_missing=False)   # PyVista binds + and - to point size
             p.add_key_event(key, fn)
         last = [time.perf_counter()]
 

@@ -7,8 +7,10 @@ times the recorder's calls alone. The overhead is
 
     (wall time with recording − wall time without) / wall time without
 
-and, less sensitive to a busy machine, the recorder's own time per step over
-the step time. Both must stay at or below 15 %.
+and, less sensitive to a busy machine, the recorder's own time (frames,
+observables, events, flushes, plus one checkpoint per simulated second) over
+the step time; that one must stay at or below 15 %. The observables are the
+run's own (``Scene.observables``: mean speed and the school measures).
 
 Usage::
 
@@ -101,7 +103,7 @@ def main(argv=None) -> int:
             results["plain"].append(wall)
             path = Path(tmp) / f"bench{rep}.h5"
             rec = Recorder(path, cfg.to_toml(), 1, dt, [species_meta(cfg.species[0], groups[0])], state,
-                           event_names=EVENT_NAMES, flush_seconds=0.5)
+                           observables=scene.observables(), event_names=EVENT_NAMES, flush_seconds=0.5)
             rec.start()
             rec.record(sim.step_index, sim.time, groups)
             wall, rt = loop(rec)

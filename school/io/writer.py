@@ -21,6 +21,8 @@ Example
 from __future__ import annotations
 
 import time as _time
+import zlib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -159,6 +161,66 @@ class _Series:
         self.dirty = False
 
 
+def _shuffled_deflate(a: np.ndarray, level: int) -> bytes:
+    """One chunk as HDF5's shuffle + deflate filters store it (byte planes, then a zlib stream)."""
+    b = np.ascontiguousarray(a).view(np.uint8).reshape(-1, a.dtype.itemsize)
+    return zlib.compress(np.ascontiguousarray(b.T).tobytes(), level)
+
+
+class _DirectSeries(_Series):
+    """A :class:`_Series` that compresses whole chunks on a worker thread (zlib releases the GIL) and
+    writes them with ``write_direct_chunk``: the step loop does not wait for gzip.
+
+    The bytes are exactly what HDF5's shuffle + deflate pipeline writes, so any HDF5 reader decodes
+    them. A partial chunk (at a flush) is written padded and rewritten when it fills.
+    """
+
+    def __init__(self, datasets, k: int, level: int, pool):
+        super().__init__(datasets, k)
+        self.level = level
+        self.pool = pool
+        self.pending: list[tuple[int, int, dict]] = []   # (start, end, {name: future})
+
+    def put(self, values) -> None:
+        i = self.fill
+        for n, b in self.buf.items():
+            b[i] = values[n]
+        self.fill += 1
+        self.dirty = True
+        if self.fill == self.k:
+            jobs = {n: self.pool.submit(_shuffled_deflate, b.copy(), self.level) for n, b in self.buf.items()}
+            self.pending.append((self.start, self.start + self.k, jobs))
+            self.dirty = False
+            self.start += self.k
+            self.fill = 0
+        self.drain(wait=False)
+
+    def drain(self, wait: bool) -> None:
+        """Write finished chunks in order (all of them with ``wait``)."""
+        while self.pending:
+            start, end, jobs = self.pending[0]
+            if not wait and not all(f.done() for f in jobs.values()):
+                return
+            for n, d in self.ds.items():
+                data = jobs[n].result()
+                if d.shape[0] < end:
+                    d.resize(end, axis=0)
+                d.id.write_direct_chunk((start,) + (0,) * (d.ndim - 1), data)
+            self.pending.pop(0)
+
+    def write(self) -> None:
+        self.drain(wait=True)
+        if not self.dirty:
+            return
+        end = self.start + self.fill
+        for n, d in self.ds.items():
+            data = _shuffled_deflate(self.buf[n], self.level)
+            if d.shape[0] < end:
+                d.resize(end, axis=0)
+            d.id.write_direct_chunk((self.start,) + (0,) * (d.ndim - 1), data)
+        self.dirty = False
+
+
 class Recorder:
     """Writes one run file.
 
@@ -182,14 +244,14 @@ class Recorder:
     flush_seconds : float
         Longest wall time between flushes, s.
     compression : int
-        gzip level.
+        gzip level (1: float frames barely compress better at higher levels, and cost 2× the time).
     author : str
     """
 
     def __init__(self, path, config_text: str, seed: int, dt: float, species: list[SpeciesMeta],
                  checkpoint_template: dict[str, np.ndarray], observables: dict[str, Any] | None = None,
                  event_names: Sequence[str] = EVENT_NAMES_DEFAULT, flush_seconds: float = 0.5,
-                 compression: int = 4, author: str = "school user"):
+                 compression: int = 1, author: str = "school user"):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.dt = float(dt)
@@ -203,6 +265,7 @@ class Recorder:
         self._closed = False
         self._swmr = False
         self._last_flush = _time.monotonic()
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="school-gzip")
         f = self.f = h5py.File(self.path, "w", libver=("v110", "v110"))
         comp = dict(compression="gzip", compression_opts=int(compression), shuffle=True)
 
@@ -267,7 +330,9 @@ class Recorder:
                 if name in UNITS and UNITS[name]:
                     d.attrs["unit"] = _s(UNITS[name])
                 odsets[name] = d
-            self._series.append((sp, _Series(dsets, k), _Series(odsets, k_clock)))
+            direct = all(d.chunks == (k,) + d.shape[1:] for d in dsets.values())
+            ser = _DirectSeries(dsets, k, int(compression), self._pool) if direct else _Series(dsets, k)
+            self._series.append((sp, ser, _Series(odsets, k_clock)))
 
         ev = f.create_group("events")
         ev.attrs["names_species"] = _names([sp.name for sp in self.species] or ["none"])
@@ -405,6 +470,7 @@ class Recorder:
         try:
             self.flush()
         finally:
+            self._pool.shutdown(wait=True)
             self.f.close()
         with h5py.File(self.path, "r+", libver=("v110", "v110")) as f:
             st = f["status"]
@@ -416,6 +482,7 @@ class Recorder:
         """Close the file without marking it clean (after an error while writing)."""
         if not self._closed:
             self._closed = True
+            self._pool.shutdown(wait=False, cancel_futures=True)
             try:
                 self.f.close()
             except Exception:  # pragma: no cover - best effort

@@ -10,7 +10,8 @@ def add_parser(sub):
                        description="Render RUN.h5 off screen. OUT.mp4 or OUT.gif: a movie; a directory or a "
                                    "pattern such as frames/frame_%%04d.png: a PNG sequence; OUT.png with --frame K: "
                                    "one still. Reads only the run file.")
-    p.add_argument("run", metavar="RUN.h5", help="run file")
+    p.add_argument("run", metavar="RUN.h5", nargs="+",
+                   help="run file; several render as one Dask task each into -o DIR (DIR/<run name>.mp4)")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output file, directory or pattern")
     p.add_argument("--camera", default="follow", choices=CAMERA_MODES,
                    help="fixed | follow (tracks the smoothed school centre) | orbit | top (default follow)")
@@ -19,6 +20,10 @@ def add_parser(sub):
     p.add_argument("--fps", type=float, help="movie frame rate (default the run's, i.e. real time)")
     p.add_argument("--frame", type=int, metavar="K", help="render only frame K (negative counts from the end)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="render on this Dask scheduler (tcp://host:port): a shot in frame chunks, or a task per run")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="render on N local Dask worker processes (with --scheduler: wait for N workers)")
     return p
 
 
@@ -26,9 +31,13 @@ def run(args) -> int:
     from ..errors import SchoolError
     from ..viz.render import render
 
+    if len(args.run) > 1 or args.scheduler or args.workers:  # on Dask: school/distributed/render.py
+        from ..distributed.render import run_cli
+
+        return run_cli(args)
     if args.frame is not None and args.frames is not None:
         raise SchoolError("--frame K and --frames A:B exclude each other (allowed: one of them)")
-    res = render(args.run, args.output, camera=args.camera, size=args.size, frames=args.frames, fps=args.fps,
+    res = render(args.run[0], args.output, camera=args.camera, size=args.size, frames=args.frames, fps=args.fps,
                  frame=args.frame, progress=not args.no_progress)
     what = {"mp4": "movie", "gif": "GIF", "sequence": "PNG sequence", "still": "still"}[res.kind]
     print(f"wrote {what} {res.path}: {len(res.frames)} frame{'s' if len(res.frames) != 1 else ''}"

@@ -41,5 +41,6 @@ def run(args) -> int:
                  frame=args.frame, progress=not args.no_progress)
     what = {"mp4": "movie", "gif": "GIF", "sequence": "PNG sequence", "still": "still"}[res.kind]
     print(f"wrote {what} {res.path}: {len(res.frames)} frame{'s' if len(res.frames) != 1 else ''}"
-          f"{f' at {res.fps:g} fps' if res.kind in ('mp4', 'gif') else ''}, {res.seconds_per_frame:.3g} s/frame")
+          f"{f' at {res.fps:g} fps' if res.kind in ('mp4', 'gif') else ''}, {res.seconds_per_frame:.3g} s/frame "
+          f"(+{res.setup_seconds:.3g} s setup)")
     return 0

@@ -90,8 +90,10 @@ def camera_path(view, mode: str, frames: range | None = None, style: CameraStyle
         c, r = centre[sel], radius[sel]
         lo = (c - r[:, None]).min(axis=0)
         hi = (c + r[:, None]).max(axis=0)
-        focal = np.broadcast_to((lo + hi) / 2.0, (T, 3)).copy()
-        dist = np.full(T, max(0.5 * float(np.linalg.norm(hi - lo)) * fit, style.min_distance))
+        mid = (lo + hi) / 2.0
+        reach = float(np.max(np.linalg.norm(c - mid, axis=1) + r))   # a sphere holding the school at every frame
+        focal = np.broadcast_to(mid, (T, 3)).copy()
+        dist = np.full(T, max(reach * fit, style.min_distance))
         d = np.broadcast_to(_direction(style.azimuth, style.elevation), (T, 3))
         up = np.broadcast_to([0.0, 0.0, 1.0], (T, 3)).copy()
     else:

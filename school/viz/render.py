@@ -22,13 +22,15 @@ from .writers import FrameWriter, output_for
 @dataclass
 class RenderResult:
     """What :func:`render` wrote: ``kind`` (mp4|gif|sequence|still), ``path`` (file or pattern),
-    ``frames`` (run frame indices), ``fps``, ``seconds`` (wall time), ``seconds_per_frame``."""
+    ``frames`` (run frame indices), ``fps``, ``seconds`` (wall time of the frames), ``setup_seconds``
+    (building the scene), ``seconds_per_frame``."""
 
     kind: str
     path: str
     frames: list
     fps: float
     seconds: float
+    setup_seconds: float = 0.0
 
     @property
     def seconds_per_frame(self) -> float:
@@ -114,11 +116,13 @@ def render(run, out, camera: str = "follow", size=(1280, 720), frames: str | ran
         t0 = time.perf_counter()
         with Scene(view, size=size, camera=camera, frames=sel, look=look) as scene, \
                 FrameWriter(output, rate, size) as writer:
+            t1 = time.perf_counter()
             bar = tqdm(sel, total=len(sel), unit="frame", desc=f"render {Path(str(out)).name}",
                        disable=not progress, leave=True, dynamic_ncols=True)
             for i in bar:
                 writer.write(scene.render(i), i)
-        return RenderResult(output.kind, output.path, list(sel), float(rate), time.perf_counter() - t0)
+            t2 = time.perf_counter()
+        return RenderResult(output.kind, output.path, list(sel), float(rate), t2 - t1, t1 - t0)
     finally:
         if view is not run:
             view.close()

@@ -118,6 +118,7 @@ class Scene:
         self.look = look
         self.frames = frames
         self.frame = -1
+        self._own_plotter = plotter is None
         try:
             self._build_fish()
             self.plotter = plotter if plotter is not None else pv.Plotter(
@@ -287,7 +288,8 @@ class Scene:
     def close(self) -> None:
         p = getattr(self, "plotter", None)
         if p is not None:
-            p.close()
+            if self._own_plotter:
+                p.close()
             self.plotter = None
         if self._own_view and getattr(self, "view", None) is not None:
             self.view.close()

@@ -350,7 +350,7 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
     wall = _time.monotonic() - wall0
     from .io.reader import open_run
 
-    with open_run(out) as r:
+    with open_run(out, check=False) as r:  # just written and closed by us
         counts = r.event_counts()
         frames = r.n_frames
     return RunSummary(path=out, frames=frames, steps=sim.step_index, sim_time=sim.time, wall_time=wall,

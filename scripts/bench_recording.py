@@ -11,6 +11,8 @@ and, less sensitive to a busy machine, the recorder's own time (frames,
 observables, events, flushes, plus one checkpoint per simulated second) over
 the step time; that one must stay at or below 15 %. The observables are the
 run's own (``Scene.observables``: mean speed and the school measures).
+Frames are gzip-compressed on a worker thread, so the script also reports
+the process CPU time with and without recording, which counts that thread.
 
 Usage::
 
@@ -78,6 +80,7 @@ def main(argv=None) -> int:
         k = 1
         next_frame = s0 + scene.frame_step(k)
         t0 = time.perf_counter()
+        c0 = time.process_time()
         for _ in range(n_steps):
             scene.pre_step()
             sim.step()
@@ -94,19 +97,23 @@ def main(argv=None) -> int:
                 else:
                     rec.tick()
                 rec_time += time.perf_counter() - a
-        return time.perf_counter() - t0, rec_time
+        if rec is not None:
+            rec.flush()  # the worker thread's pending gzip counts too
+        return time.perf_counter() - t0, rec_time, time.process_time() - c0
 
-    results = {"plain": [], "recorded": [], "recorder_only": []}
+    results = {"plain": [], "recorded": [], "recorder_only": [], "cpu_plain": [], "cpu_recorded": []}
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(2):
-            wall, _ = loop()
+            wall, _, cpu = loop()
             results["plain"].append(wall)
+            results["cpu_plain"].append(cpu)
             path = Path(tmp) / f"bench{rep}.h5"
             rec = Recorder(path, cfg.to_toml(), 1, dt, [species_meta(cfg.species[0], groups[0])], state,
                            observables=scene.observables(), event_names=EVENT_NAMES, flush_seconds=0.5)
             rec.start()
             rec.record(sim.step_index, sim.time, groups)
-            wall, rt = loop(rec)
+            wall, rt, cpu = loop(rec)
+            results["cpu_recorded"].append(cpu)
             c0 = time.perf_counter()
             rec.checkpoint(scene.state_dict(), sim.step_index)
             ck = time.perf_counter() - c0
@@ -120,6 +127,7 @@ def main(argv=None) -> int:
     step_ms = plain / n_steps * 1e3
     overhead_wall = (recorded - plain) / plain
     overhead_own = rec_only / plain
+    overhead_cpu = (min(results["cpu_recorded"]) - min(results["cpu_plain"])) / min(results["cpu_plain"])
     ck_per_step = ck / (1.0 / dt) / (plain / n_steps)  # one checkpoint per simulated second
     out = {
         "fish": args.fish, "segments": args.segments, "frame_rate": args.frame_rate, "dt": dt,
@@ -128,7 +136,7 @@ def main(argv=None) -> int:
         "recorder_s": results["recorder_only"],
         "record_ms_per_frame": rec_only / frames * 1e3,
         "checkpoint_ms": ck * 1e3, "checkpoint_share": ck_per_step,
-        "overhead_wall": overhead_wall, "overhead_recorder": overhead_own,
+        "overhead_wall": overhead_wall, "overhead_recorder": overhead_own, "overhead_cpu": overhead_cpu,
         "bytes_per_frame": size / (frames + 1), "limit": 0.15,
         "pass": bool(overhead_own + ck_per_step <= 0.15),
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
@@ -140,6 +148,7 @@ def main(argv=None) -> int:
     print(f"  recorder per frame        {out['record_ms_per_frame']:8.3f} ms  ({out['bytes_per_frame'] / 1e3:.0f} kB/frame on disk)")
     print(f"  checkpoint                {ck * 1e3:8.3f} ms once per simulated second ({ck_per_step:.2%} of step time)")
     print(f"  overhead, recorder time   {overhead_own:8.2%}")
+    print(f"  overhead, process CPU     {overhead_cpu:8.2%}  (includes the gzip worker thread)")
     print(f"  overhead, wall clock      {overhead_wall:8.2%}  (noisy on a shared machine)")
     print(f"  limit 15 %: {'PASS' if out['pass'] else 'FAIL'}")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -287,3 +287,19 @@ def test_fuzz_simulation_numbers(value, key):
         return
     s = cfg.simulation
     assert math.isfinite(value) and value > 0 and s.frame_rate <= 1.0 / s.dt * (1 + 1e-12)
+
+
+def test_docs_list_every_run_key():
+    """Standards "documented in docs/": docs/config.md names every key of the run-file schema's own tables."""
+    from pathlib import Path
+
+    from school.config import Bounds, Initial, Obstacle, ScriptEntry, SimulationConfig, Species, WorldConfig
+    from school.species import Body
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "config.md").read_text()
+    tables = {"simulation.": SimulationConfig, "world.": WorldConfig, "world.bounds.": Bounds,
+              "world.obstacles[].": Obstacle, "species[].initial.": Initial, "script[].": ScriptEntry}
+    keys = [p + k for p, m in tables.items() for k in m.model_fields]
+    keys += ["species[]." + k for k in Species.model_fields if k not in Body.model_fields or k == "length"]
+    missing = [k for k in keys if f"`{k}`" not in text]
+    assert not missing, missing

@@ -334,3 +334,26 @@ def test_h5md_live_file_readable(tmp_path, write_toml, small_config, school_cli)
     finally:
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=60)
+
+
+def test_probe_with_threads(small_run, tmp_path, monkeypatch):
+    """§5: with other threads running (no fork), a sound file opens and a hanging one still gets one error."""
+    import threading
+
+    from school.io import reader
+
+    monkeypatch.setattr(reader, "PROBE_TIMEOUT", 3.0)
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait, daemon=True)
+    t.start()
+    try:
+        out, _, _ = small_run
+        with open_run(out) as r:
+            assert r.n_frames == 61
+        corrupt = _broken_files(tmp_path, out)[5]
+        with pytest.raises(SchoolError, match=corrupt.name):
+            with open_run(corrupt) as r:
+                for el in ELEMENTS:
+                    r["mackerel"][el][:]
+    finally:
+        stop.set()

@@ -15,6 +15,9 @@ Any file that is not a readable run file gives one :class:`SchoolError`.
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
+import threading
 import time as _time
 from pathlib import Path
 from typing import Any
@@ -390,6 +393,8 @@ def probe(path: str | Path, timeout: float | None = None) -> None:
     key = (str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
     if key in _known_bad:  # a file seen hanging once fails at once
         raise SchoolError(_known_bad[key])
+    if threading.active_count() > 1:  # a forked child could inherit a lock held by another thread
+        return _probe_spawned(path, timeout, key)
     pid = os.fork()
     if pid == 0:  # child: never returns into the caller's code
         code = 3
@@ -422,6 +427,24 @@ def probe(path: str | Path, timeout: float | None = None) -> None:
                            f"(signal {os.WTERMSIG(status)}); its metadata is corrupt")
         raise SchoolError(_known_bad[key])
     # exit code 3: an ordinary HDF5 error, which the normal open reports in its own words
+
+
+def _probe_spawned(path, timeout: float, key: tuple) -> None:
+    """:func:`probe` in a fresh interpreter (slower to start, safe with threads)."""
+    code = ("import sys, h5py\nfrom school.io.reader import _walk_all\n"
+            "try:\n    f = h5py.File(sys.argv[1], 'r', locking=False, swmr=True)\n"
+            "except (OSError, ValueError):\n    f = h5py.File(sys.argv[1], 'r', locking=False)\n"
+            "_walk_all(f)\n")
+    try:
+        r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, timeout=timeout + 5.0)
+    except subprocess.TimeoutExpired:
+        _known_bad[key] = (f"{path}: HDF5 cannot walk the file's structure within {timeout:g} s; "
+                           "its metadata is corrupt")
+        raise SchoolError(_known_bad[key]) from None
+    if r.returncode < 0:
+        _known_bad[key] = (f"{path}: reading the file's structure crashes HDF5 (signal {-r.returncode}); "
+                           "its metadata is corrupt")
+        raise SchoolError(_known_bad[key])
 
 
 def open_run(path: str | Path, check: bool = True) -> Run:

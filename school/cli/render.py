@@ -31,7 +31,7 @@ def run(args) -> int:
     from ..errors import SchoolError
     from ..viz.render import render
 
-    if len(args.run) > 1 or args.scheduler or args.workers:  # on Dask: school/distributed/render.py
+    if len(args.run) > 1 or args.scheduler or args.workers is not None:  # on Dask: school/distributed/render.py
         from ..distributed.render import run_cli
 
         return run_cli(args)

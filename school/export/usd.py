@@ -19,6 +19,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from ..errors import SchoolError
 from .source import Source
@@ -113,6 +114,23 @@ def profile_widths(sp, n_points: int) -> np.ndarray:
         raise SchoolError(f"particles/{sp.name}: profile_s / profile_half_width are not a rising table "
                           "(allowed: the species profile of docs/run-file.md)")
     return 2.0 * np.maximum(PchipInterpolator(s, w)(np.clip(u, s[0], s[-1])), 0.0)
+
+
+@njit(cache=True)
+def _bounds(points):
+    """(2, 3) min and max of points (M, 3): one pass (numpy's axis-0 min/max cost 5x more here)."""
+    out = np.empty((2, 3), points.dtype)
+    for k in range(3):
+        out[0, k] = np.inf
+        out[1, k] = -np.inf
+    for i in range(points.shape[0]):
+        for k in range(3):
+            v = points[i, k]
+            if v < out[0, k]:
+                out[0, k] = v
+            if v > out[1, k]:
+                out[1, k] = v
+    return out
 
 
 class _Held:
@@ -241,8 +259,7 @@ class _MeshGroup(_Group):
         else:
             self.mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(self.pts), t)
             self.mesh.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(self.nrm), t)
-            self.mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(
-                np.stack([self.pts.min(axis=0), self.pts.max(axis=0)])), t)
+            self.mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(_bounds(self.pts)), t)
         self.held_states(t, data["mode"], data["alive"])
 
 

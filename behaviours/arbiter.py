@@ -43,16 +43,20 @@ class ArbiterState:
 
     last_escape : s, time of the last rapid start (−inf: never).
     speed_factor : preferred-speed multiplier (1 + jitter), within 0.5–1.5.
+    gait_factor : tail-amplitude multiplier (1 + jitter), within 0.5–1.5; the
+        engine hands it to swimming bodies once (``Group.amplitude_scale``).
     """
 
     last_escape: np.ndarray
     speed_factor: np.ndarray
+    gait_factor: np.ndarray
 
     @classmethod
     def draw(cls, n: int, cfg, rng: np.random.Generator) -> "ArbiterState":
         """Seeded per-fish jitter; ``cfg`` is an ArbiterConfig."""
         sf = np.clip(1.0 + cfg.speed_jitter * rng.standard_normal(n), 0.5, 1.5)
-        return cls(np.full(n, -np.inf), sf)
+        gf = np.clip(1.0 + cfg.gait_jitter * rng.standard_normal(n), 0.5, 1.5)
+        return cls(np.full(n, -np.inf), sf, gf)
 
 
 def escape_yaw(yaw: np.ndarray, threat_yaw: np.ndarray, u_angle: np.ndarray, u_away: np.ndarray, cfg) -> np.ndarray:

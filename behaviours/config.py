@@ -213,6 +213,7 @@ class ArbiterConfig(_Table):
     escape_angle: tuple[float, float] = Field((90.0, 180.0), description="deg from the threat, range of escapes away")
     escape_away: float = Field(0.85, ge=0.0, le=1.0, description="share of escapes inside escape_angle (others 30°–90°)")
     speed_jitter: float = Field(0.05, ge=0.0, le=0.5, description="relative sd of each fish's preferred speed")
+    gait_jitter: float = Field(0.05, ge=0.0, le=0.3, description="relative sd of each swimmer's tail amplitude")
 
     @model_validator(mode="after")
     def _ranges(self) -> "ArbiterConfig":

@@ -169,6 +169,8 @@ class Behaviour:
                 predator=PredatorState.new(g.n) if g.role == "predator" else None,
             )
             self._state[g.name] = st
+            if hasattr(g, "amplitude_scale"):  # swimmers: each fish its own gait
+                g.amplitude_scale[:] = st.arbiter.gait_factor
         return st
 
     # ----------------------------------------------------------------- timing
@@ -346,6 +348,7 @@ class Behaviour:
             a = s.arbiter
             d[f"{name}/last_escape"] = a.last_escape.copy()
             d[f"{name}/speed_factor"] = a.speed_factor.copy()
+            d[f"{name}/gait_factor"] = a.gait_factor.copy()
             d[f"{name}/goal_target"] = s.goal_target.astype(np.float64)
             d[f"{name}/wander"] = s.wander.copy()
             if s.predator is not None:
@@ -367,5 +370,5 @@ class Behaviour:
             if f"{name}/sprint_start" in d:
                 pred = PredatorState(g("sprint_start"), g("rest_until"), g("last_capture"))
             self._state[name] = _GroupState(
-                ArbiterState(g("last_escape"), g("speed_factor")),
+                ArbiterState(g("last_escape"), g("speed_factor"), g("gait_factor")),
                 g("goal_target").astype(np.int64), g("wander"), pred)

@@ -110,13 +110,14 @@ def _start_stroke(c, err, strength, p, length):
 
 
 @njit(cache=True, parallel=True)
-def control(ctl, theta, yaw, pitch, q, length, alive,
+def control(ctl, theta, yaw, pitch, q, length, amp_scale, alive,
             c_mode, c_speed, c_freq, c_turn, c_escape, c_climb, c_strength, c_bias,
             p, env, denv, s_mid, turn_w, rs_w, flex, dt, event_kind, event_value):
     """Advance every fish's controller by dt and write its new angles.
 
     ctl (N, NCTL); theta (N, n) rad, output; yaw, pitch (N,) rad (pitch is
     advanced here toward the climb command); q (N,3) planar velocities (U_x, U_y, Ω); length (N,) m;
+    amp_scale (N,) each fish's tail-amplitude factor (gait variation);
     alive (N,) bool; c_* the command arrays (N,); p (NPAR,) species
     parameters; env, denv, s_mid (n,) wave envelope, its slope and segment
     midpoints; turn_w, rs_w (n,) joint shares of the turn and rapid-start
@@ -273,7 +274,7 @@ def control(ctl, theta, yaw, pitch, q, length, alive,
         pitch[f] += min(max(climb - pitch[f], -dp), dp)
 
         # --- angles: the wave plus the bend accumulated joint by joint
-        a = c[AMP] * c[WAVE] * p[P_AMP] * (1.0 + (p[P_RBAMP] - 1.0) * c[BURST])
+        a = c[AMP] * c[WAVE] * p[P_AMP] * amp_scale[f] * (1.0 + (p[P_RBAMP] - 1.0) * c[BURST])
         turn_share = c[BEND]
         rs_share = 0.0
         if mode == RAPID_START:

@@ -108,12 +108,13 @@ class Group:
     State (float64 unless noted; N fish, n segments):
     position (N,3) m, centre of mass · velocity (N,3) m/s · heading (N,3) unit
     body-frame forward axis · yaw, pitch (N,) rad · backbone (N,n+1,3) m, head
-    first · theta (N,n) rad · mode (N,) int8 · alive (N,) bool · length (N,) m.
+    first · theta (N,n) rad · mode (N,) int8 · alive (N,) bool · length (N,) m ·
+    amplitude_scale (N,) each fish's tail-amplitude factor (1: the species').
     Internal: shape (N,n+1,2) body frame m, shape_rate (N,n+1,2) m/s,
     momentum (N,2), spin (N,), q (N,3) planar velocities, ctl (N,NCTL).
     """
 
-    STATE = ("position", "velocity", "heading", "yaw", "pitch", "backbone", "theta", "alive", "length",
+    STATE = ("position", "velocity", "heading", "yaw", "pitch", "backbone", "theta", "alive", "length", "amplitude_scale",
              "shape", "shape_rate", "momentum", "spin", "q", "ctl")
 
     def __init__(self, sim: "Simulation", index: int, name: str, body: Body, count: int, position, yaw, pitch,
@@ -129,6 +130,7 @@ class Group:
         self.yaw = np.broadcast_to(np.asarray(0.0 if yaw is None else yaw, f64), (N,)).copy()
         self.pitch = np.broadcast_to(np.asarray(0.0 if pitch is None else pitch, f64), (N,)).copy()
         self.alive = np.ones(N, bool)
+        self.amplitude_scale = np.ones(N)
         self.theta = np.zeros((N, n))
         self.shape = np.zeros((N, n + 1, 2))
         self.shape_new = np.zeros((N, n + 1, 2))
@@ -200,7 +202,7 @@ class Group:
         k, t, c = self.k, self.k.tables, self.commands
         tm = self.sim.timer
         with tm("controllers"):
-            ctlmod.control(self.ctl, self.theta, self.yaw, self.pitch, self.q, self.length, self.alive,
+            ctlmod.control(self.ctl, self.theta, self.yaw, self.pitch, self.q, self.length, self.amplitude_scale, self.alive,
                            c.mode, c.speed, c.frequency, c.turn, c.escape, c.climb, c.strength, c.bias,
                            k.params, k.env, k.denv, t.s_mid, k.turn_w, k.rs_w, k.flex, dt,
                            self.event_kind, self.event_value)

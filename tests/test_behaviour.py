@@ -151,3 +151,30 @@ def test_same_seed_same_school():
     for sc in (a, b):
         run_scene(sc, 1.0)
     assert np.array_equal(a.groups[0].position, b.groups[0].position)
+
+
+def test_gait_jitter_gives_each_swimmer_its_own_amplitude():
+    """Issue 4 §4 Variation: each fish gets a small seeded jitter on its gait, so no school
+    beats in sync: tail amplitudes spread by `gait_jitter` (sd 0.05), the same for the same seed."""
+    import numpy as np
+
+    from behaviours.engine import Behaviour
+    from school import Body, Simulation
+
+    def build(seed):
+        sim = Simulation(dt=0.002)
+        g = sim.add_group("fish", Body(), 400, position=np.c_[np.arange(400.0), np.zeros((400, 2))])
+        Behaviour({"model": "reynolds", "arbiter": {"gait_jitter": 0.05}}, groups=[g], rng=np.random.default_rng(seed))
+        return g
+
+    a, b, c = build(1), build(1), build(2)
+    np.testing.assert_array_equal(a.amplitude_scale, b.amplitude_scale)
+    assert not np.array_equal(a.amplitude_scale, c.amplitude_scale)
+    assert 0.04 < a.amplitude_scale.std() < 0.06 and abs(a.amplitude_scale.mean() - 1) < 0.01
+    # and the bodies use it: the fish with the larger factor swims the larger tail beat
+    sim = a.sim
+    a.commands.frequency[:] = 5.0
+    for _ in range(500):
+        sim.step()
+    i, j = np.argmax(a.amplitude_scale), np.argmin(a.amplitude_scale)
+    assert np.abs(a.theta[i]).max() > np.abs(a.theta[j]).max()

@@ -10,7 +10,7 @@ import sys
 from ..errors import SchoolError
 
 # Subcommand modules, in the order `school --help` lists them.
-SUBCOMMANDS = ("demo", "run", "info", "validate", "render", "play", "export", "sweep")
+SUBCOMMANDS = ("demo", "run", "info", "validate", "render", "play", "export", "sweep", "model", "drive")
 
 
 def build_parser() -> argparse.ArgumentParser:

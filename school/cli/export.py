@@ -16,7 +16,8 @@ def add_parser(sub):
     p.add_argument("--as", dest="as_", choices=REPRESENTATIONS, default=None,
                    help="USD fish: mesh (the renderer's surface, default) | curves (backbones) | instancer "
                         "(one prototype fish, for huge or point-agent schools)")
-    p.add_argument("--per-fish", action="store_true", help="USD mesh/curves: one prim per fish instead of one per species")
+    p.add_argument("--per-fish", action="store_true",
+                   help="USD mesh/curves: one prim per fish instead of one per species")
     p.add_argument("--frames", metavar="A:B", help="run frames A..B-1 (Python slice, A:B:S takes every S-th)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p

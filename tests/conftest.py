@@ -12,7 +12,16 @@ import pytest
 import tomli_w
 
 REPO = Path(__file__).resolve().parents[1]
-CONFIGS = sorted((REPO / "configs").glob("*.toml"))
+
+
+def _is_scenario(path: Path) -> bool:
+    """Scenario files have [[species]]; configs/ also holds other kinds (sweep files)."""
+    import tomllib
+
+    return "species" in tomllib.loads(path.read_text(encoding="utf-8"))
+
+
+CONFIGS = sorted(p for p in (REPO / "configs").glob("*.toml") if _is_scenario(p))
 
 # numba caches compiled kernels here, so subprocesses load instead of compiling
 os.environ.setdefault("NUMBA_CACHE_DIR", str(REPO / ".numba_cache"))

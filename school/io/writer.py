@@ -20,6 +20,7 @@ Example
 
 from __future__ import annotations
 
+import os
 import time as _time
 import zlib
 from concurrent.futures import ThreadPoolExecutor
@@ -167,6 +168,30 @@ def _shuffled_deflate(a: np.ndarray, level: int) -> bytes:
     return zlib.compress(np.ascontiguousarray(b.T).tobytes(), level)
 
 
+class _Done:
+    """A finished result with the interface of a Future."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def done(self) -> bool:
+        return True
+
+    def result(self):
+        return self.value
+
+
+def _spare_core() -> bool:
+    """True when numba leaves a core free for a gzip thread; else a thread would stall its kernels."""
+    try:
+        import numba
+
+        used = numba.get_num_threads()
+    except Exception:  # pragma: no cover - numba is a dependency
+        used = 1
+    return used < (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+
+
 class _DirectSeries(_Series):
     """A :class:`_Series` that compresses whole chunks on a worker thread (zlib releases the GIL) and
     writes them with ``write_direct_chunk``: the step loop does not wait for gzip.
@@ -188,7 +213,10 @@ class _DirectSeries(_Series):
         self.fill += 1
         self.dirty = True
         if self.fill == self.k:
-            jobs = {n: self.pool.submit(_shuffled_deflate, b.copy(), self.level) for n, b in self.buf.items()}
+            if self.pool is None:
+                jobs = {n: _Done(_shuffled_deflate(b, self.level)) for n, b in self.buf.items()}
+            else:
+                jobs = {n: self.pool.submit(_shuffled_deflate, b.copy(), self.level) for n, b in self.buf.items()}
             self.pending.append((self.start, self.start + self.k, jobs))
             self.dirty = False
             self.start += self.k
@@ -265,7 +293,8 @@ class Recorder:
         self._closed = False
         self._swmr = False
         self._last_flush = _time.monotonic()
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="school-gzip")
+        # a gzip thread only when a core is free: on a full machine it stalls numba's parallel kernels
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="school-gzip") if _spare_core() else None
         f = self.f = h5py.File(self.path, "w", libver=("v110", "v110"))
         comp = dict(compression="gzip", compression_opts=int(compression), shuffle=True)
 
@@ -470,7 +499,8 @@ class Recorder:
         try:
             self.flush()
         finally:
-            self._pool.shutdown(wait=True)
+            if self._pool is not None:
+                self._pool.shutdown(wait=True)
             self.f.close()
         with h5py.File(self.path, "r+", libver=("v110", "v110")) as f:
             st = f["status"]
@@ -482,7 +512,8 @@ class Recorder:
         """Close the file without marking it clean (after an error while writing)."""
         if not self._closed:
             self._closed = True
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            if self._pool is not None:
+                self._pool.shutdown(wait=False, cancel_futures=True)
             try:
                 self.f.close()
             except Exception:  # pragma: no cover - best effort

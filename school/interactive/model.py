@@ -242,11 +242,14 @@ class Modeller:
             if name == "rapid_bend":  # the bend of a 0° escape may not exceed the 180° one
                 data["rapid_start"]["min_bend"] = min(data["rapid_start"]["min_bend"], v)
         try:
-            self.species = type(self.species).model_validate(data)
+            species = type(self.species).model_validate(data)
         except ValidationError as exc:
             first = exc.errors()[0]
             raise SchoolError(f"{self._where()}: {'.'.join(map(str, first['loc']))}: {first['msg']} "
                               f"(allowed: see docs/config.md)") from None
+        if species == self.species:  # a slider released where it was: nothing to rebuild
+            return
+        self.species = species
         self._build_sim()
         if name in OUTLINE:
             self._reshape()

@@ -97,10 +97,14 @@ def _record(path: Path, spec: dict, wall: float | None) -> float:
     """Write the sweep attributes into ``/parameters``; return the wall time they hold."""
     import h5py
 
+    if wall is None:  # skipped: keep the time of the run that completed it, and the file untouched
+        with h5py.File(path, "r", locking=False) as f:
+            a = f["parameters"].attrs if "parameters" in f else {}
+            if "sweep_variant" in a:
+                return float(a.get("sweep_wall_time", math.nan))
+        wall = math.nan  # completed, then killed before this was written
     with h5py.File(path, "r+", locking=False) as f:
         p = f.require_group("parameters")
-        if wall is None:  # skipped: keep the time of the run that completed it
-            return float(p.attrs.get("sweep_wall_time", math.nan))
         p.attrs["sweep_variant"] = spec["name"]
         p.attrs["sweep_overrides"] = json.dumps(spec["overrides"], default=str)
         p.attrs["sweep_file"] = spec["sweep_file"]

@@ -15,6 +15,7 @@ and ``school play`` read it). Every interaction is a plain method of :class:`Dri
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 
@@ -42,6 +43,7 @@ SEABED_LENGTHS = 3.0              # seabed depth below the start when the config
 ZOOM_STEP = 1.25
 ARENA_LENGTHS = 200.0             # seabed half-size around the start when the config has no bounds, BL
 MAX_STEPS_PER_TICK = 500          # a slow frame drops simulated time rather than stall the window
+DRIVEN_COLOR = (0.86, 0.62, 0.32)  # base colour of the driven fish among others
 DRIVE_CAMERA = CameraStyle(azimuth=-90.0, elevation=40.0, follow_time=0.4)
 
 HELP = ("click/drag the water: swim toward   Up/Down: speed   Left/Right: turn\n"
@@ -146,7 +148,12 @@ class Driver:
             # the view puts the seabed 1.5 framing radii below the extent's floor
             a, floor = ARENA_LENGTHS * L, (SEABED_LENGTHS - 1.5 * FRAME_LENGTHS) * L
             extent = (start - [a, a, floor], start + [a, a, 0.0])
-        self.view = LiveView(metas, extent, seed=cfg.simulation.seed,
+        shown = [copy.copy(m) for m in metas]
+        if sum(m.n for m in metas) > 1:  # in a school, the animator's fish is the warm one
+            gi = groups.index(self.group)
+            shown[gi].color = np.array(shown[gi].color, np.float32)
+            shown[gi].color[self.fish] = DRIVEN_COLOR
+        self.view = LiveView(shown, extent, seed=cfg.simulation.seed,
                              obstacles=[(o.center, o.radius) for o in w.obstacles],
                              bounds=None if w.bounds is None else (w.bounds.min, w.bounds.max), name=where)
         self.view.set_frame(self.sim.time, groups)
@@ -155,7 +162,7 @@ class Driver:
                            off_screen=off_screen)
         p = self.scene.plotter
         self._hud = p.add_text("", position="upper_left", font_size=10, color="white", name="hud")
-        self._help = p.add_text(HELP, position=(8, 8), font_size=9, color="white", name="help")
+        self._help = p.add_text(HELP, position="lower_left", font_size=9, color="white", name="help")
 
         self.recorder = None
         if record is not None:
@@ -363,7 +370,13 @@ class Driver:
         return self.scene.render()
 
     def _frame_radius(self) -> float:
-        return FRAME_LENGTHS * self.length * self.zoom
+        """Framing radius, m: a few body lengths, or the driven fish's nearer half of its school."""
+        r = FRAME_LENGTHS * self.length
+        g = self.group
+        if g.n > 1:
+            d = np.linalg.norm(g.position[g.alive] - self.position, axis=1)
+            r = max(r, float(np.median(d)))
+        return r * self.zoom
 
     def _redraw(self, sim_seconds: float) -> None:
         self.view.set_frame(self.sim.time, self.world.groups)

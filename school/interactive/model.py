@@ -186,7 +186,7 @@ class Modeller:
                            off_screen=off_screen)
         p = self.scene.plotter
         self._hud = p.add_text("", position="upper_left", font_size=10, color="white", name="hud")
-        self._help = p.add_text(HELP, position=(8, 8), font_size=9, color="white", name="help")
+        self._help = p.add_text(HELP, position="lower_left", font_size=9, color="white", name="help")
         self._redraw()
 
     @classmethod
@@ -336,7 +336,8 @@ class Modeller:
     # -- saving ------------------------------------------------------------
     def species_block(self) -> dict:
         """The edited species as a ``[[species]]`` table: every key that differs from the defaults."""
-        return self.species.model_dump(mode="json", exclude_none=True, exclude_defaults=True)
+        block = self.species.model_dump(mode="json", exclude_none=True, exclude_defaults=True)
+        return {"name": block.pop("name"), **block}   # the name first, as the shipped configs write it
 
     def save(self, path=None) -> Path:
         """``s``: write the species where ``school run`` reads it; returns the file written.

@@ -293,7 +293,7 @@ class Modeller:
             c.mode[:] = RAPID_START
             c.escape[:] = yaw + side * PREVIEW_ESCAPE
         self._oneshot = True
-        self.last_preview = {"kind": kind, "side": side, "heading_change": 0.0, "done": False, "_yaw": yaw}
+        self.last_preview = {"kind": kind, "side": side, "heading_change": 0.0, "done": False}
         self._redraw()
 
     def toggle_pause(self) -> None:

@@ -229,8 +229,8 @@ def test_loopback_deployment_survives_a_killed_worker(tmp_path, school_cli):
     is killed (SIGKILL) in the middle of a run; every variant still completes, the killed one through
     Dask's rescheduling and the resume of its partial run file (identical to an uninterrupted run),
     and the summary is right against every run file."""
-    base = {"simulation": {"duration": 40.0, "dt": 0.1, "frame_rate": 5.0, "seed": 1, "checkpoint_interval": 2.0},
-            "species": [{"name": "agents", "body": "point", "count": 60, "length": 1.0, "speed": 3.0,
+    base = {"simulation": {"duration": 60.0, "dt": 0.1, "frame_rate": 5.0, "seed": 1, "checkpoint_interval": 2.0},
+            "species": [{"name": "agents", "body": "point", "count": 80, "length": 1.0, "speed": 3.0,
                          "climb": {"max_pitch": 89.0},
                          "initial": {"layout": "sphere", "radius": 5.0, "heading": "random"}}],
             "behaviour": {"model": "couzin", "rate": 10.0, "arbiter": {"max_climb": 89.0, "speed_jitter": 0.0},
@@ -261,19 +261,19 @@ def test_loopback_deployment_survives_a_killed_worker(tmp_path, school_cli):
                         f = out / f"{v.name}.h5" if v else None
                         if f is None or not f.exists():
                             continue
-                        try:
-                            with open_run(f) as r:
-                                mid = r.n_frames > 3 * 2.0 * 5.0 and r.status["stop_reason"] != "completed"
-                        except SchoolError:
+                        try:  # h5py, not open_run: polling must be quick
+                            with h5py.File(f, "r", swmr=True, locking=False) as h:
+                                n = h["particles/agents/position/step"].shape[0]
+                        except (OSError, KeyError):
                             continue
-                        if mid:  # past a few checkpoints, well before the end: kill its worker
+                        if 5 * 4.0 < n < 5 * 50.0:  # past the checkpoint at 2 s, well before 60 s: kill its worker
                             _stop(procs[1 + ["w0", "w1"].index(names[a])])
                             killed = v
                             break
                     if killed:
                         break
                 time.sleep(0.05)
-        assert killed is not None, "no run was caught in the middle"
+        assert killed is not None, f"no run was caught in the middle: {sweep.poll()} {sweep.communicate(timeout=120)}"
         stdout, stderr = sweep.communicate(timeout=180)
         assert sweep.returncode == 0, stderr
         assert "4/4 variants complete" in stdout

@@ -28,18 +28,19 @@ def columns(keys) -> list[str]:
     return list(HEAD) + list(keys) + list(RUN) + obs + list(TAIL)
 
 
-def run_stats(path: str | Path, species: str, mean_from: float = 0.0) -> dict:
+def run_stats(path: str | Path, species: str, mean_from: float = 0.0, check: bool = True) -> dict:
     """Frames, simulated time, final and mean observables of ``species``, event counts and the
     Tunstrøm state of a run file.
 
     Means are over the frames at t >= ``mean_from`` s, ignoring NaN (nnd of a lone fish);
     ``state`` classifies the mean polarization and rotation (behaviours.observables.classify).
+    ``check``: probe the file in a child process first (:func:`school.io.reader.open_run`).
     """
     from behaviours.observables import classify
 
     from ..io.reader import open_run
 
-    with open_run(path) as run:
+    with open_run(path, check=check) as run:
         t = run.times
         obs = run.observables.get(species, {})
         counts = run.event_counts()

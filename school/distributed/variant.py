@@ -148,7 +148,8 @@ def run_variant(spec: dict) -> dict:
             row.update(status="failed", message=f"{type(exc).__name__}: {exc}")
         if path.exists():
             try:
-                row.update(run_stats(path, spec["species"], spec["mean_from"]))
+                # a file just completed here, or probed by _state, needs no second probe
+                row.update(run_stats(path, spec["species"], spec["mean_from"], check=row["status"] != "complete"))
             except SchoolError as exc:
                 if row["status"] == "complete":
                     row.update(status="failed", message=str(exc))

@@ -43,6 +43,7 @@ import numpy as np
 
 from school.commands import RAPID_START, STEADY, TURN
 from school.errors import SchoolError
+from school.timing import NULL_TIMER
 
 from .arbiter import ArbiterState, arbitrate
 from .config import BehaviourConfig, World
@@ -142,6 +143,7 @@ class Behaviour:
                     raise SchoolError(f"behaviour.species.{name}: no species {name!r} "
                                       f"(allowed: {', '.join(sorted(known))})")
         self.period = 1.0 / self.config.rate
+        self.timer = NULL_TIMER  # a school.timing.PhaseTimer here times neighbours, behaviours, arbiter
         self._resolved: dict[str, BehaviourConfig] = {}
         self._state: dict[str, _GroupState] = {}
         self._next = -np.inf
@@ -194,6 +196,10 @@ class Behaviour:
 
         Returns the events of this update (turn starts, rapid starts, captures).
         """
+        with self.timer("behaviours"):  # neighbours and arbiter are timed apart, inside
+            return self._update(groups, time, rng)
+
+    def _update(self, groups, time: float, rng: np.random.Generator) -> Events:
         dt = self.period if self._last is None else max(time - self._last, 1e-9)
         self._last = time
         self._next = time + self.period
@@ -284,7 +290,8 @@ class Behaviour:
                 r = cfg.reynolds
                 radius = max(r.separation.radius, r.alignment.radius, r.cohesion.radius) * L.max()
                 k_near = r.k_nearest
-            nbr = neighbours(pos, radius, head, fov, k_max=cfg.neighbours.k_max, k_nearest=k_near)
+            with self.timer("neighbours"):
+                nbr = neighbours(pos, radius, head, fov, k_max=cfg.neighbours.k_max, k_nearest=k_near)
             ctx = RuleContext(pos, vel, head, L, cruise, nbr, pred_pos, pred_vel, self.world, dt, time,
                               st.goal_target[rows], st.wander[rows], wander_noise[rows], cos_half)
             if is_couzin:
@@ -321,10 +328,11 @@ class Behaviour:
                    uniforms=None, speed_range=None):
         point = getattr(g, "body", "swimmer") == "point"
         acfg = cfg.arbiter.model_copy(update={"turn_threshold": 0.0}) if point else cfg.arbiter
-        arbitrate(g.commands, rows, g.yaw[rows], desired, g.length[rows], acfg, st.arbiter, time,
-                  threat_dist, threat_yaw, uniforms, speed_range=speed_range,
-                  can_startle=g.role != "predator", steer_time=self.period if cfg.model == "couzin" else 0.5,
-                  turning=None if point else np.asarray(g.mode)[rows] == TURN)
+        with self.timer("arbiter"):
+            arbitrate(g.commands, rows, g.yaw[rows], desired, g.length[rows], acfg, st.arbiter, time,
+                      threat_dist, threat_yaw, uniforms, speed_range=speed_range,
+                      can_startle=g.role != "predator", steer_time=self.period if cfg.model == "couzin" else 0.5,
+                      turning=None if point else np.asarray(g.mode)[rows] == TURN)
         if point:  # a point agent's turn ends on its target heading; a bias would carry it past
             g.commands.bias[rows] = 0.0
 

@@ -217,3 +217,13 @@ def test_bad_input_gets_one_clear_error(run_file, tmp_path, capsys):
     assert not out.exists()
     with pytest.raises(SchoolError):
         render_frame(foreign)
+
+
+def test_play_without_a_display_is_one_clear_error(run_file, monkeypatch, capsys):
+    """Requirement: `school play` fails cleanly (exit 2, one line pointing to `school render`) with no display."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr("sys.platform", "linux")
+    assert main(["play", str(run_file)]) == 2
+    err = capsys.readouterr().err
+    assert "needs a display" in err and "school render" in err and err.count("\n") == 1

@@ -110,8 +110,6 @@ class Scene:
                  look: Look = Look(), off_screen: bool = True, plotter=None):
         import pyvista as pv
 
-        if off_screen:
-            pv.OFF_SCREEN = True
         self.view = run if isinstance(run, RunView) else RunView(run)
         self._own_view = not isinstance(run, RunView)
         self.size = parse_size(size)
@@ -258,7 +256,9 @@ class Scene:
         far = 80.0 * d + float(np.max(self.view.radius)) * 4.0
         cam.clipping_range = (max(d * 0.01, 1e-3), far)
         density = self.look.fog / max(d, 1e-6)
+        height = float(self.plotter.window_size[1])     # the player's window may have been resized
         for u, scale in self._fogged:
+            u.SetUniformf("fogHeight", height)
             u.SetUniformf("fogDensity", float(density * scale))
             u.SetUniformf("fogStart", float(self.look.fog_start * d))
 

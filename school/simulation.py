@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from . import body as bodymod
@@ -31,6 +32,9 @@ from .species import Body
 from .timing import NULL_TIMER
 
 EVENT_NAMES = ("turn_start", "rapid_start", "capture")
+# Groups smaller than this step on one thread: waking the thread pool costs more
+# than it saves (measured 0.07 vs 7.6 ms a step for 64 fish on a busy 2-core box).
+PARALLEL_MIN = 1024
 FLUID_MARGIN = 25.0  # allowed dt·λ of the explicit fluid damping estimate (accuracy, not stability)
 
 
@@ -199,6 +203,16 @@ class Group:
 
     # -- one step ----------------------------------------------------------
     def step(self, dt: float) -> None:
+        if self.n >= PARALLEL_MIN:
+            return self._step(dt)
+        saved = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            self._step(dt)
+        finally:
+            numba.set_num_threads(saved)
+
+    def _step(self, dt: float) -> None:
         k, t, c = self.k, self.k.tables, self.commands
         tm = self.sim.timer
         with tm("controllers"):

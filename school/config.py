@@ -619,6 +619,9 @@ def _cross_checks(cfg: Scenario, file: str) -> list[str]:
                     f"{file}: script.{j}.angle: climb of {e.angle:g} deg is steeper than climb.max_pitch of "
                     f"{sp.name!r} (allowed: |angle| <= {sp.climb.max_pitch:g})"
                 )
+    from behaviours.config import cross_check  # late: behaviours imports school
+
+    out += cross_check(cfg, file)
     return out
 
 

@@ -29,8 +29,8 @@ from .mesh import fill_surface, surface_faces, template_for_species
 # Level of detail chosen by size where the caller leaves it open: software
 # rendering (llvmpipe) pays per triangle and 3x for 4-sample MSAA, and past
 # these sizes a fish covers too few pixels for either to show.
-LOD_FISH = 2000
-MSAA_TRIANGLES = 200_000
+LOD_FISH = 600
+MSAA_TRIANGLES = 150_000
 SEABED_RESOLUTION = 80
 
 FOG_SHADER = """//VTK::Light::Impl

@@ -36,6 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("school: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `school info RUN.h5 | head`: the reader left early, nothing is wrong
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from ..errors import SchoolError
@@ -37,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
         print("school: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `school info RUN.h5 | head`: the reader left early, nothing is wrong
-        sys.stderr.close()
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so the exit flush cannot fail
         return 0
 
 

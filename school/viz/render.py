@@ -105,11 +105,13 @@ def render(run, out, camera: str = "follow", size=(1280, 720), frames: str | ran
     view = run if isinstance(run, RunView) else RunView(run)
     try:
         if frame is not None:
-            sel = range(check_frame(frame, view.n_frames, view.path), check_frame(frame, view.n_frames, view.path) + 1)
+            k = check_frame(frame, view.n_frames, view.path)
+            sel = range(k, k + 1)
         elif isinstance(frames, range):
             sel = frames
             if len(sel) == 0 or sel.start < 0 or sel[-1] >= view.n_frames:
-                raise SchoolError(f"{view.path}: frames {frames} (allowed: a non-empty range within 0..{view.n_frames})")
+                raise SchoolError(f"{view.path}: frames {frames} (allowed: a non-empty range within "
+                                  f"0..{view.n_frames - 1})")
         else:
             sel = parse_frames(frames, view.n_frames, view.path)
         rate = fps if fps is not None else run_frame_rate(view) / sel.step

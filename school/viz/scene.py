@@ -50,7 +50,7 @@ class Look:
     fog_start: float = 0.7           # fog begins this share of the focal distance from the camera
     seabed: tuple = (0.45, 0.43, 0.36)
     seabed_fog: float = 0.45         # the seabed fogs less than the water, so the ground still reads
-    obstacle: tuple = (0.36, 0.34, 0.30)
+    obstacle: tuple = (0.42, 0.40, 0.35)
     back_darkness: float = 0.75      # countershading strength
     color_jitter: float = 0.12       # per-fish variation of brightness and hue
     key_light: tuple = (0.25, 0.35, 1.0)    # direction toward the light (from above)
@@ -186,9 +186,15 @@ class Scene:
                                      show_scalar_bar=False, name="fish")
         self._fog(self.fish_actor)
         for i, ob in enumerate(self.view.obstacles):
-            a = p.add_mesh(pv.Sphere(radius=ob.radius, center=ob.center, theta_resolution=48, phi_resolution=32),
-                           color=lk.obstacle, ambient=0.25, diffuse=0.8, specular=0.05, smooth_shading=True,
-                           name=f"obstacle{i}")
+            rock = pv.Sphere(radius=ob.radius, center=ob.center, theta_resolution=48, phi_resolution=32)
+            u = (np.asarray(rock.points) - np.asarray(ob.center)) / max(ob.radius, 1e-9)
+            # Mottled stone from fixed waves on the unit sphere: the shape stays the exact sphere the fish avoid.
+            mottle = (np.sin(5.0 * u[:, 0] + 2.0 * u[:, 2]) * np.sin(4.0 * u[:, 1] + 1.0)
+                      + 0.5 * np.sin(11.0 * u[:, 2] - 7.0 * u[:, 0] + 3.0 * i))
+            rgb = np.clip(np.asarray(lk.obstacle)[None, :] * (1.0 + 0.18 * mottle[:, None] / 1.5), 0, 1)
+            rock.point_data["rgb"] = np.rint(rgb * 255).astype(np.uint8)
+            a = p.add_mesh(rock, scalars="rgb", rgb=True, ambient=0.35, diffuse=0.8, specular=0.05,
+                           smooth_shading=True, show_scalar_bar=False, name=f"obstacle{i}")
             self._fog(a)
         self._build_seabed()
 

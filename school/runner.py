@@ -31,6 +31,7 @@ from .config import Scenario, Species, load_config, parse_config
 from .errors import NonFiniteStateError, SchoolError
 from .io import checkpoint as ckpt
 from .io.writer import Recorder, SpeciesMeta
+from .timing import NULL_TIMER
 
 
 @dataclass
@@ -180,10 +181,12 @@ def _open_resume(path: Path):
 
 
 def _check_frame(groups, time: float) -> None:
-    """Stop on any non-finite recorded quantity, before it reaches the file (every step: ~1 % of one)."""
+    """Stop on any non-finite recorded quantity, before it reaches the file (every step)."""
     for g in groups:
         for what in ("position", "velocity", "heading", "backbone"):
             a = np.asarray(getattr(g, what))
+            if np.isfinite(a.sum()):  # one reduction; only a bad frame pays for the search
+                continue
             ok = np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1)
             if not ok.all():
                 raise NonFiniteStateError(g.name, int(np.flatnonzero(~ok)[0]), time, what)
@@ -191,7 +194,8 @@ def _check_frame(groups, time: float) -> None:
 
 def run(config: Scenario | str | Path | None, out: str | Path | None = None, resume: bool = False,
         progress: bool = True, *, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None,
-        flush_seconds: float = 0.5, max_wall: float | None = None, stop_at: float | None = None) -> RunSummary:
+        flush_seconds: float = 0.5, max_wall: float | None = None, stop_at: float | None = None,
+        timer=None) -> RunSummary:
     """Simulate a scenario and write its run file.
 
     Parameters
@@ -216,6 +220,8 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
     stop_at : float, optional
         Stop cleanly (as on SIGINT) at this simulated time, s; ``resume`` continues
         to ``simulation.duration``.
+    timer : school.timing.PhaseTimer, optional
+        Collects the wall time of each phase of the step (benchmarks).
 
     Returns
     -------
@@ -255,6 +261,10 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
         out = Path(out) if out is not None else Path("runs") / f"{stem}.h5"
 
     scene = build(cfg)
+    tm = NULL_TIMER if timer is None else timer
+    scene.sim.timer = tm
+    if scene.behaviour is not None:
+        scene.behaviour.timer = tm
     if resume:
         try:
             scene.load_state(state)
@@ -313,7 +323,8 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
                 t0 = sim.time
                 bev = scene.pre_step()
                 sim.step()
-                _check_frame(groups, sim.time)  # the body checks its pose; this also covers backbones
+                with tm("checks"):
+                    _check_frame(groups, sim.time)  # the body checks its pose; this also covers backbones
                 for gi, g in enumerate(groups):
                     ek = g.event_kind
                     if ek.max() >= 0:
@@ -322,14 +333,16 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
                 if bev is not None:
                     _behaviour_events(rec, bev, groups, t0)
                 if sim.step_index == next_frame_step:
-                    rec.record(sim.step_index, sim.time, groups)
-                    k_next += 1
-                    next_frame_step = scene.frame_step(k_next)
-                    if sim.step_index >= next_ck:
-                        rec.checkpoint(scene.state_dict(), sim.step_index)
-                        next_ck = sim.step_index + ck_every
+                    with tm("recording"):
+                        rec.record(sim.step_index, sim.time, groups)
+                        k_next += 1
+                        next_frame_step = scene.frame_step(k_next)
+                        if sim.step_index >= next_ck:
+                            rec.checkpoint(scene.state_dict(), sim.step_index)
+                            next_ck = sim.step_index + ck_every
                 else:
-                    rec.tick()
+                    with tm("recording"):
+                        rec.tick()
                 bar.update(sim.time, sim.step_index - steps0)
     except NonFiniteStateError as exc:
         bar.close()

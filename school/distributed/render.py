@@ -28,6 +28,8 @@ MIN_CHUNK = 8           # frames: below this the set-up outweighs the frames
 
 # One off-screen plotter per worker process at a time (VTK render windows are not thread-safe).
 _LOCK = threading.Lock()
+# The worker's last scene, reused by the next chunk of the same shot (its set-up reads the whole run).
+_SCENE: dict = {}
 
 
 def _path_of(run) -> str:
@@ -62,10 +64,24 @@ def render_chunk(run: str, sel: range, part: range, camera: str, size: tuple, lo
     from ..viz.scene import Scene
     from .cluster import set_numba_threads
 
+    st = Path(run).stat()
+    key = (run, st.st_mtime_ns, st.st_size, sel, camera, tuple(size), look)
     with _LOCK:
         set_numba_threads(host_procs)
-        with Scene(run, size=size, camera=camera, frames=sel, look=look) as scene:
+        if _SCENE.get("key") != key:
+            old = _SCENE.pop("scene", None)
+            if old is not None:
+                old.close()
+            _SCENE.clear()
+            _SCENE["scene"] = Scene(run, size=size, camera=camera, frames=sel, look=look)
+            _SCENE["key"] = key
+        scene = _SCENE["scene"]
+        try:
             return np.stack([scene.render(i) for i in part])
+        except BaseException:
+            _SCENE.clear()
+            scene.close()
+            raise
 
 
 def render_parallel(run, out, client, camera: str = "follow", size=(1280, 720), frames=None, fps=None,

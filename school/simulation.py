@@ -282,7 +282,11 @@ class Simulation:
     def step(self) -> None:
         """Advance every group by one dt."""
         for g in self.groups:  # a loop over species, not fish
-            g.step(self.dt)
+            if g.kind == "point":  # swimmers mark their own phases
+                with self.timer("points"):
+                    g.step(self.dt)
+            else:
+                g.step(self.dt)
         self.step_index += 1
         for g in self.groups:
             g.check_finite(self.time)

@@ -11,7 +11,7 @@ import sys
 from ..errors import SchoolError
 
 # Subcommand modules, in the order `school --help` lists them.
-SUBCOMMANDS = ("demo", "run", "info", "validate", "render", "play", "export", "sweep", "model", "drive")
+SUBCOMMANDS = ("demo", "run", "info", "validate", "render", "play", "export", "sweep", "model", "drive", "bench")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,36 @@
+"""`school bench`: full-pipeline throughput at several school sizes, printed and written to JSON."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def add_parser(sub):
+    p = sub.add_parser("bench", help="benchmark the whole step (neighbours … recording) at several school sizes",
+                       description="Each case runs `school run`'s loop in a fresh process; see docs/performance.md.")
+    p.add_argument("--swimmers", type=int, nargs="*", default=[1000, 10000, 100000], help="swimming-fish counts")
+    p.add_argument("--points", type=int, nargs="*", default=[1_000_000], help="point-agent counts")
+    p.add_argument("--threads", type=int, nargs="+", default=[2], help="numba thread counts to run each size at")
+    p.add_argument("--scaling", type=int, default=10000,
+                   help="also run this swimmer count on 1 thread for the speed-up (0: skip)")
+    p.add_argument("--dt", type=float, default=0.005, help="physics step, s (default 5 ms)")
+    p.add_argument("--no-compile", action="store_true", help="skip measuring the compile time")
+    p.add_argument("--json", type=Path, default=Path("bench-results/bench.json"), help="output JSON")
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def run(args) -> int:
+    from ..bench import bench, format_report
+    from ..errors import SchoolError
+
+    if any(n <= 0 for n in args.swimmers + args.points) or any(t <= 0 for t in args.threads):
+        raise SchoolError("bench: counts and threads must be positive (allowed: integers >= 1)")
+    report = bench(args.swimmers, args.points, tuple(args.threads), args.scaling, args.dt,
+                   compile_time=not args.no_compile, progress=not args.no_progress)
+    print(format_report(report))
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(report, indent=2))
+    print(f"wrote {args.json}")
+    return 0

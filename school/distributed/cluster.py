@@ -113,7 +113,9 @@ def connect(scheduler: str | None = None, workers: int | None = None, tasks: int
     n = workers or max(1, min(cpus(), tasks or cpus()))
     threads = max(1, cpus() // n)
     try:
+        # the scheduler's HTTP server on a free loopback port: two local sweeps must not fight over 8787
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
                                silence_logs=logging.ERROR, env={"NUMBA_NUM_THREADS": str(threads)})
     except (RuntimeError, OSError) as exc:
         raise SchoolError(f"--workers {n}: cannot start a local Dask cluster ({exc}) (allowed: a script that "

@@ -202,6 +202,24 @@ def test_samples_are_drawn_in_their_ranges_and_reproducibly(tmp_path, small_conf
     assert a.variants[0].config.species[0].count == vals[0]["species.0.count"]
 
 
+def test_unreachable_scheduler_is_a_clear_error_and_writes_nothing(tmp_path, small_config, monkeypatch, capsys):
+    """Requirement (--scheduler, bad input): a scheduler address nobody answers is one clear error
+    (exit 2) and no OUT_DIR is made; --dry-run lists the variants and runs nothing."""
+    import school.distributed.cluster as cluster
+
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", 1.0)
+    path = _sweep_file(tmp_path, small_config(duration=1.0, count=3), {"seeds": [1, 2]})
+    addr = f"tcp://127.0.0.1:{_free_port()}"
+    assert main(["sweep", str(path), "-o", str(tmp_path / "out"), "--scheduler", addr, "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert f"--scheduler {addr}: cannot connect" in err and "(allowed: the address of a running scheduler" in err
+    assert not (tmp_path / "out").exists()
+    assert main(["sweep", str(path), "-o", str(tmp_path / "out"), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [ln.split()[0] for ln in lines[:2]] == ["seed=1", "seed=2"] and "2 variants" in lines[2]
+    assert not (tmp_path / "out").exists()
+
+
 # ----------------------------------------------------------------- real deployment on loopback
 
 

@@ -91,18 +91,18 @@ def run_sweep(sweep: str | Path | Sweep, out_dir: str | Path | None = None, sche
     out = Path(out_dir) if out_dir is not None else Path("runs") / sw.path.stem
     if out.exists() and not out.is_dir():
         raise SchoolError(f"-o {out}: is a file (allowed: a directory for the run files and summary.csv)")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise SchoolError(f"-o {out}: cannot create the directory ({exc.strerror}) (allowed: a writable directory)") \
-            from None
     out = out.resolve()
     summary = out / "summary.csv"
     rows = [{"variant": v.name, "status": "pending", "seed": v.seed, **v.overrides,
              "file": str(out / f"{v.name}.h5")} for v in sw.variants]
-    write_summary(summary, rows, sw.keys)
 
-    with connect(scheduler, workers, len(rows)) as client:
+    with connect(scheduler, workers, len(rows)) as client:  # nothing is written before the cluster answers
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise SchoolError(f"-o {out}: cannot create the directory ({exc.strerror}) (allowed: a writable "
+                              "directory)") from None
+        write_summary(summary, rows, sw.keys)
         hosts = host_procs(client)
         token = uuid.uuid4().hex[:8]  # keys unique per sweep: a long-lived cluster may hold old ones
         futures = {client.submit(run_variant, _spec(sw, v, out, hosts), key=f"sweep-{v.name}-{token}",

@@ -96,7 +96,8 @@ def connect(scheduler: str | None = None, workers: int | None = None, tasks: int
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError, ValueError, TypeError) as exc:
-            raise SchoolError(f"--scheduler {scheduler}: cannot connect ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__}) "
+            why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise SchoolError(f"--scheduler {scheduler}: cannot connect ({why}) "
                               "(allowed: the address of a running scheduler, e.g. tcp://host:8786)") from None
         try:
             if workers:

@@ -406,8 +406,8 @@ def load_sweep(path: str | Path) -> Sweep:
             problems.append(f"{path}: sweep.samples: {'missing required key' if k is None else repr(k)} "
                             f"(allowed: an integer 1..{MAX_VARIANTS}, with [sweep.ranges])")
         if not isinstance(sw.get("ranges"), dict):
-            problems.append(f"{path}: sweep.ranges: {'missing required table' if 'ranges' not in sw else 'expected a table'}"
-                            " (allowed: [sweep.ranges] with key = [lo, hi])")
+            what = "missing required table" if "ranges" not in sw else "expected a table"
+            problems.append(f"{path}: sweep.ranges: {what} (allowed: [sweep.ranges] with key = [lo, hi])")
         else:
             ranges = _ranges(path, sw["ranges"], problems)
     elif seeds is None and not problems:

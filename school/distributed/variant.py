@@ -145,7 +145,7 @@ def run_variant(spec: dict) -> dict:
         except SchoolError as exc:
             row.update(status="failed", message=" | ".join(str(exc).splitlines()))
         except Exception as exc:  # noqa: BLE001 - one variant's bug must not stop the sweep
-            row.update(status="failed", message=f"{type(exc).__name__}: {exc}")
+            row.update(status="failed", message=f"{type(exc).__name__}: {' | '.join(str(exc).splitlines())}")
         if path.exists():
             try:
                 # a file just completed here, or probed by _state, needs no second probe

@@ -94,7 +94,7 @@ class Separation(_Table):
     """Steer away from neighbours closer than ``radius``: push Σ −r̂·(radius/d − 1), capped at ``cap``."""
 
     weight: float = Field(2.0, ge=0.0)
-    radius: float = Field(1.2, gt=0.0, description="BL")
+    radius: float = Field(1.5, gt=0.0, description="BL")
     cap: float = Field(3.0, gt=0.0, description="largest push, in weights")
 
 
@@ -168,7 +168,7 @@ class ReynoldsConfig(_Table):
     """
 
     field_of_view: float = Field(300.0, gt=0.0, le=360.0, description="deg")
-    k_nearest: Optional[int] = Field(None, ge=1, le=256, description="topological limit on neighbours")
+    k_nearest: int = Field(16, ge=0, le=256, description="topological limit on neighbours (biology.md, Heras et al. 2019: 8–22 interact); 0: every neighbour in the radii")
     max_steer: float = Field(0.6, gt=0.0, description="steering budget, in cruise speeds")
     separation: Separation = Field(default_factory=Separation)
     alignment: Alignment = Field(default_factory=Alignment)

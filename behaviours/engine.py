@@ -289,7 +289,7 @@ class Behaviour:
             else:
                 r = cfg.reynolds
                 radius = max(r.separation.radius, r.alignment.radius, r.cohesion.radius) * L.max()
-                k_near = r.k_nearest
+                k_near = r.k_nearest or None  # 0: no topological limit
             with self.timer("neighbours"):
                 nbr = neighbours(pos, radius, head, fov, k_max=cfg.neighbours.k_max, k_nearest=k_near)
             ctx = RuleContext(pos, vel, head, L, cruise, nbr, pred_pos, pred_vel, self.world, dt, time,

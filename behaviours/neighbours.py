@@ -82,12 +82,13 @@ def _build_cells(src, lo, cell, dims):
 
 
 @njit(cache=True, parallel=True)
-def _query(qry, srt, heading, r2, cos_half, use_fov, exclude_self, lo, cell, dims, start, order, k_cap, index, dist2, total):
+def _query(qry, srt, heading, r2, cos_half, use_fov, self_index, lo, cell, dims, start, order, k_cap, index, dist2, total):
     """Fill rows of ``index``/``dist2`` (sorted, capacity ``k_cap``) and ``total``.
 
     ``srt`` holds the sources in cell order (``srt[p] = src[order[p]]``) so
     the inner loop reads memory in sequence. ``total[i]`` counts every visible source within the radius, also those
-    that did not fit, so the caller can detect overflow.
+    that did not fit, so the caller can detect overflow. ``self_index[i]`` is
+    the query's own source index (−1: none), never its own neighbour.
     """
     n = qry.shape[0]
     for i in prange(n):
@@ -103,6 +104,7 @@ def _query(qry, srt, heading, r2, cos_half, use_fov, exclude_self, lo, cell, dim
         fz = np.floor((qz - lo[2]) / cell)
         kept = 0
         tot = 0
+        me = self_index[i]
         if (fx >= -1.0 and fx <= dims[0] and fy >= -1.0 and fy <= dims[1]
                 and fz >= -1.0 and fz <= dims[2]):
             cx = int(fx)
@@ -114,7 +116,7 @@ def _query(qry, srt, heading, r2, cos_half, use_fov, exclude_self, lo, cell, dim
                         c = (ax * dims[1] + ay) * dims[2] + az
                         for p in range(start[c], start[c + 1]):
                             j = order[p]
-                            if exclude_self and j == i:
+                            if j == me:
                                 continue
                             dx = srt[p, 0] - qx
                             dy = srt[p, 1] - qy
@@ -219,18 +221,47 @@ def neighbours(
     total = np.zeros(n, np.int64)
     if src.shape[0] == 0 or n == 0 or not radius > 0:
         return NeighbourList(np.full((n, k_cap), -1, np.int64), total, np.full((n, k_cap), np.inf), k_cap)
-    lo, cell, dims = _grid(src, radius)
-    start, order = _build_cells(src, lo, cell, dims)
-    srt = src[order]
+    self_index = np.arange(n, dtype=np.int64) if same else np.full(n, -1, np.int64)
+    if k_nearest is not None:
+        return _k_nearest(qry, src, hd, float(radius), cos_half, use_fov, self_index, k_cap, fov)
     while True:
-        index = np.empty((n, k_cap), np.int64)
-        dist2 = np.empty((n, k_cap), np.float64)
-        _query(qry, srt, hd, r2, cos_half, use_fov, same, lo, cell, dims, start, order, k_cap, index, dist2, total)
+        index, dist2 = _search(qry, src, hd, r2, float(radius), cos_half, use_fov, self_index, k_cap, total)
         worst = int(total.max())
-        if k_nearest is not None or worst <= k_cap:
+        if worst <= k_cap:
             break
         k_cap = max(worst, int(1.5 * k_cap) + 1)  # overflow: grow with headroom, rerun
     return NeighbourList(index, np.minimum(total, k_cap), dist2, k_cap)
+
+
+def _search(qry, src, hd, r2, radius, cos_half, use_fov, self_index, k_cap, total):
+    lo, cell, dims = _grid(src, radius)
+    start, order = _build_cells(src, lo, cell, dims)
+    srt = src[order]
+    n = qry.shape[0]
+    index = np.empty((n, k_cap), np.int64)
+    dist2 = np.empty((n, k_cap), np.float64)
+    _query(qry, srt, hd, r2, cos_half, use_fov, self_index, lo, cell, dims, start, order, k_cap, index, dist2, total)
+    return index, dist2
+
+
+def _k_nearest(qry, src, hd, radius, cos_half, use_fov, self_index, k, fov):
+    """k nearest in two passes, exactly: first within the radius that holds about
+    2k sources at the cloud's mean density (a query that finds k there has its k
+    nearest), then the full radius for the queries that found fewer."""
+    n = qry.shape[0]
+    total = np.zeros(n, np.int64)
+    ext = np.maximum(src.max(axis=0) - src.min(axis=0), 1e-9)
+    visible = max((1.0 - np.cos(np.radians(0.5 * fov))) / 2.0, 1e-3)
+    density = src.shape[0] / float(np.prod(ext))
+    r1 = min(radius, (3.0 * 2.0 * k / (4.0 * np.pi * density * visible)) ** (1.0 / 3.0))
+    index, dist2 = _search(qry, src, hd, r1 * r1, r1, cos_half, use_fov, self_index, k, total)
+    short = np.flatnonzero(total < k) if r1 < radius else np.zeros(0, np.int64)
+    if short.size:
+        t2 = np.zeros(short.size, np.int64)
+        i2, d2 = _search(qry[short], src, hd[short], radius * radius, radius, cos_half, use_fov, self_index[short],
+                         k, t2)
+        index[short], dist2[short], total[short] = i2, d2, t2
+    return NeighbourList(index, np.minimum(total, k), dist2, k)
 
 
 def brute_force(

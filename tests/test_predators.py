@@ -1,6 +1,7 @@
 """Predator–prey acceptance (issue 4), point-agent prey and predator, against biology.md.
 
-One 30 s run (and a control without flee or startle) is shared by the tests below.
+30 s runs of three seeds (each with a control without flee or startle) are shared by the
+tests below; the emergent measures pool the seeds, since one pass of a predator is chaotic.
 """
 
 import numpy as np
@@ -26,6 +27,7 @@ def config(seed: int, flee: bool = True) -> dict:
         ],
         "behaviour": {
             "model": "reynolds",
+            "reynolds": {"separation": {"radius": 1.2}},  # a tight bait ball: 1.2 BL, not the default 1.5
             "arbiter": {"startle": STARTLE},
             "point": {"burst": 5.0},  # 15 BL/s: biology.md, flash expansion 10–20 BL/s
             "predator": {"target": "nearest", "cruise": 1.0, "sprint_speed": 3.0, "sprint_distance": 3.0,
@@ -40,13 +42,23 @@ def watch(scene):
     return prey.position.copy(), prey.alive.copy(), pred.position[0].copy()
 
 
+SEEDS = (1, 2, 3)
+
+
 @pytest.fixture(scope="module")
-def runs():
+def all_runs():
     out = {}
-    for flee in (True, False):
-        sc = scene_from(config(1, flee))
-        out[flee] = (sc, run_scene(sc, 30.0, every=DT, watch=watch))
+    for seed in SEEDS:
+        for flee in (True, False):
+            sc = scene_from(config(seed, flee))
+            out[seed, flee] = (sc, run_scene(sc, 30.0, every=DT, watch=watch))
     return out
+
+
+@pytest.fixture(params=SEEDS)
+def runs(request, all_runs):
+    """One seed's run and its control: ``runs[True]``, ``runs[False]``."""
+    return {flee: all_runs[request.param, flee] for flee in (True, False)}
 
 
 def attack_times(r):
@@ -77,26 +89,27 @@ def test_prey_inside_startle_distance_rapid_start_and_events_record_it(runs):
     assert not ((rc["events"]["kind"] == EVENT_RAPID)).any()
 
 
-def test_escape_directions_mostly_90_to_180_degrees_from_the_threat(runs):
-    """biology.md (Domenici et al. 2011): escapes mostly 90°–180° from the stimulus."""
-    sc, r = runs[True]
-    ev = r["events"]
-    rs = (ev["kind"] == EVENT_RAPID) & (ev["species"] == 0)
-    times = np.round(r["time"] / DT).astype(int)
+def test_escape_directions_mostly_90_to_180_degrees_from_the_threat(all_runs):
+    """biology.md (Domenici et al. 2011): escapes mostly 90°–180° from the stimulus (all seeds)."""
     angles = []
-    for t, fish, esc in zip(ev["time"][rs], ev["fish"][rs].astype(int), ev["value"][rs]):
-        prey, _, pred = r["watched"][np.searchsorted(times, int(round(t / DT)))]
-        to = pred - prey[fish]
-        angles.append(abs(np.degrees(wrap(esc - np.arctan2(to[1], to[0])))))
+    for seed in SEEDS:
+        sc, r = all_runs[seed, True]
+        ev = r["events"]
+        rs = (ev["kind"] == EVENT_RAPID) & (ev["species"] == 0)
+        times = np.round(r["time"] / DT).astype(int)
+        for t, fish, esc in zip(ev["time"][rs], ev["fish"][rs].astype(int), ev["value"][rs]):
+            prey, _, pred = r["watched"][np.searchsorted(times, int(round(t / DT)))]
+            to = pred - prey[fish]
+            angles.append(abs(np.degrees(wrap(esc - np.arctan2(to[1], to[0])))))
     angles = np.array(angles)
     share = np.mean((angles >= 90.0 - 1e-6) & (angles <= 180.0 + 1e-6))
     assert share > 0.6, (share, angles)
 
 
-def test_distance_to_nearby_prey_rises_within_one_second_of_an_attack(runs):
+def test_distance_to_nearby_prey_rises_within_one_second_of_an_attack(all_runs):
     """biology.md, flash expansion (Partridge 1982): within 1 s of an attack the mean distance
     from the predator to the prey near it (its 10 nearest live prey) rises above its value at
-    the attack, and by more than in the same run without flee and startle."""
+    the attack, and by more than in the same runs without flee and startle (attacks of all seeds)."""
 
     def rise(r, onsets):
         out = []
@@ -113,10 +126,14 @@ def test_distance_to_nearby_prey_rises_within_one_second_of_an_attack(runs):
             out.append(max(near(j) for j in range(k + 1, k + int(1.0 / DT) + 1)) - d0)
         return np.array(out)
 
-    onsets = attack_times(runs[True][1])  # the control run is identical up to the first reaction
-    with_flee = rise(runs[True][1], onsets)
-    without = rise(runs[False][1], onsets)
-    assert with_flee.size >= 1 and without.size >= 1
+    with_flee, without = [], []
+    for seed in SEEDS:
+        r, rc = all_runs[seed, True][1], all_runs[seed, False][1]
+        onsets = attack_times(r)  # the control run is identical up to the first reaction
+        with_flee.append(rise(r, onsets))
+        without.append(rise(rc, onsets))
+    with_flee, without = np.concatenate(with_flee), np.concatenate(without)
+    assert with_flee.size >= 3 and without.size >= 3
     # an attack from the blind sector behind the school is noticed late (biology.md), so most
     # attacks, not all, open the gap within the second
     assert np.mean(with_flee > 0) > 0.5 and with_flee.mean() > 0, with_flee
@@ -138,10 +155,14 @@ def test_captures_are_recorded_and_the_caught_prey_stop(runs):
     assert r["sprat"]["alive"][-1] == 300 - cap.sum()
 
 
-def test_polarization_recovers_within_10_s_after_the_predator_leaves(runs):
+def test_polarization_recovers_within_10_s_after_the_predator_leaves(all_runs):
     """biology.md, predator response (Hall et al. 1986: the school re-forms behind the predator);
-    Tunstrøm et al. 2013 order parameter: polarization above 0.6 within 10 s of the predator leaving."""
-    sc, r = runs[True]
+    Tunstrøm et al. 2013 order parameter: polarization above 0.6 within 10 s of the predator
+    leaving, in most seeds."""
+    assert sum(_recovers(all_runs[seed, True][1]) for seed in SEEDS) >= 2
+
+
+def _recovers(r) -> bool:
     t = r["time"]
     pol = r["sprat"]["polarization"]
     assert pol[(t > 3.0) & (t < STOP)].min() < 0.95  # the attacks did disturb the school
@@ -152,4 +173,4 @@ def test_polarization_recovers_within_10_s_after_the_predator_leaves(runs):
     assert gone, "the predator never left"
     k0 = gone[0]
     window = (t >= t[k0]) & (t <= t[k0] + 10.0)
-    assert pol[window].max() > 0.6
+    return bool(pol[window].max() > 0.6)

@@ -308,7 +308,7 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
     reason = "completed"
     half_step = interrupted = False
     try:
-        with _signals(stop):
+        with _signals(stop), tm("other"):  # what the marked phases inside leave: the loop itself
             while sim.step_index < total:
                 if stop.signal is not None:
                     reason = f"interrupted by {signal.Signals(stop.signal).name}"

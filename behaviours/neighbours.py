@@ -245,22 +245,23 @@ def _search(qry, src, hd, r2, radius, cos_half, use_fov, self_index, k_cap, tota
 
 
 def _k_nearest(qry, src, hd, radius, cos_half, use_fov, self_index, k, fov):
-    """k nearest in two passes, exactly: first within the radius that holds about
-    2k sources at the cloud's mean density (a query that finds k there has its k
-    nearest), then the full radius for the queries that found fewer."""
+    """k nearest, exactly, in growing passes: first within the radius that holds about 2k
+    sources at the cloud's mean density (a query that finds k there has its k nearest), then
+    twice that for the queries that found fewer, and so on up to the full radius."""
     n = qry.shape[0]
     total = np.zeros(n, np.int64)
     ext = np.maximum(src.max(axis=0) - src.min(axis=0), 1e-9)
     visible = max((1.0 - np.cos(np.radians(0.5 * fov))) / 2.0, 1e-3)
     density = src.shape[0] / float(np.prod(ext))
-    r1 = min(radius, (3.0 * 2.0 * k / (4.0 * np.pi * density * visible)) ** (1.0 / 3.0))
-    index, dist2 = _search(qry, src, hd, r1 * r1, r1, cos_half, use_fov, self_index, k, total)
-    short = np.flatnonzero(total < k) if r1 < radius else np.zeros(0, np.int64)
-    if short.size:
+    r = min(radius, (3.0 * 2.0 * k / (4.0 * np.pi * density * visible)) ** (1.0 / 3.0))
+    index, dist2 = _search(qry, src, hd, r * r, r, cos_half, use_fov, self_index, k, total)
+    short = np.flatnonzero(total < k)
+    while short.size and r < radius:
+        r = min(radius, 2.0 * r)
         t2 = np.zeros(short.size, np.int64)
-        i2, d2 = _search(qry[short], src, hd[short], radius * radius, radius, cos_half, use_fov, self_index[short],
-                         k, t2)
+        i2, d2 = _search(qry[short], src, hd[short], r * r, r, cos_half, use_fov, self_index[short], k, t2)
         index[short], dist2[short], total[short] = i2, d2, t2
+        short = short[t2 < k]
     return NeighbourList(index, np.minimum(total, k), dist2, k)
 
 

@@ -42,12 +42,28 @@ def rotation(position: np.ndarray, direction: np.ndarray) -> float:
     return float(np.linalg.norm(np.cross(_unit(direction), r).sum(axis=0)) / position.shape[0])
 
 
+NND_SAMPLE = 4096  # fish whose nearest neighbour is measured in a larger school
+
+
 def nnd(position: np.ndarray, length: np.ndarray) -> float:
-    """Mean over fish of (distance to the nearest other fish) / own length, BL."""
-    if position.shape[0] < 2:
+    """Mean over fish of (distance to the nearest other fish) / own length, BL.
+
+    Above ``NND_SAMPLE`` fish the mean is taken over an evenly spread, fixed sample of
+    them (each against the whole school): a frame of a million fish then costs a cell
+    list, not a tree, and the sampling error of the mean is below 1 %.
+    """
+    n = position.shape[0]
+    if n < 2:
         return float("nan")
-    d, _ = cKDTree(position).query(position, k=2)
-    return float(np.mean(d[:, 1] / length))
+    if n <= NND_SAMPLE:
+        d, _ = cKDTree(position).query(position, k=2)
+        return float(np.mean(d[:, 1] / length))
+    from .neighbours import neighbours
+
+    idx = np.linspace(0, n - 1, NND_SAMPLE).astype(np.int64)
+    reach = float(np.ptp(position, axis=0).max()) + 1e-9  # anything is found within the cloud's extent
+    nb = neighbours(position[idx], reach, k_nearest=2, sources=position)  # itself first, at 0
+    return float(np.mean(np.sqrt(nb.dist2[:, 1]) / length[idx]))
 
 
 def mean_speed(velocity: np.ndarray) -> float:

@@ -140,6 +140,16 @@ def _step(pos, vel, heading, speed, alive, mode_out, esc_timer, esc_target, turn
             mode_out[i] = STEADY
 
 
+@njit(cache=True, parallel=True)
+def _straight(pos, heading, length, out):
+    n = out.shape[1] - 1
+    for i in prange(pos.shape[0]):
+        for j in range(n + 1):
+            s = (0.5 - j / n) * length[i]  # +½ L at the head … −½ L at the tail
+            for a in range(3):
+                out[i, j, a] = pos[i, a] + s * heading[i, a]
+
+
 class PointGroup:
     """A species of point agents; the structure of arrays a swimming group has.
 
@@ -199,7 +209,7 @@ class PointGroup:
         self.event_value = np.zeros(n)
         self.index = -1
         self.yaw = np.zeros(n)
-        self.backbone = np.zeros((n, self.segments + 1, 3))
+        self._backbone = np.zeros((n, self.segments + 1, 3))
         self._derive()
 
     @classmethod
@@ -213,10 +223,18 @@ class PointGroup:
         return cls(name, n, position=np.asarray(centre, float) + u * r[:, None], heading=h, **kw)
 
     def _derive(self) -> None:
-        """Yaw and the straight backbone from position and heading."""
-        self.yaw = np.arctan2(self.heading[:, 1], self.heading[:, 0])
-        s = 0.5 - np.arange(self.segments + 1) / self.segments  # +½ head … −½ tail, in L
-        self.backbone = self.position[:, None, :] + (s[None, :, None] * self.length[:, None, None]) * self.heading[:, None, :]
+        """Yaw from the heading; the backbone is drawn when next read."""
+        self.yaw[:] = np.arctan2(self.heading[:, 1], self.heading[:, 0])
+        self._backbone_stale = True
+
+    @property
+    def backbone(self) -> np.ndarray:
+        """(N, segments+1, 3) m, the straight body, head first; built only when read (frames,
+        renders), not every step: for a million agents it is most of the step's memory traffic."""
+        if self._backbone_stale:
+            _straight(self.position, self.heading, self.length, self._backbone)
+            self._backbone_stale = False
+        return self._backbone
 
     def step(self, dt: float) -> None:
         """Advance every agent by ``dt`` s following its commands."""

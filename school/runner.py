@@ -183,7 +183,9 @@ def _open_resume(path: Path):
 def _check_frame(groups, time: float) -> None:
     """Stop on any non-finite recorded quantity, before it reaches the file (every step)."""
     for g in groups:
-        for what in ("position", "velocity", "heading", "backbone"):
+        # a point agent's backbone is drawn from its (checked) position and heading
+        derived = getattr(g, "kind", "swimmer") == "point"
+        for what in ("position", "velocity", "heading") + (() if derived else ("backbone",)):
             a = np.asarray(getattr(g, what))
             if np.isfinite(a.sum()):  # one reduction; only a bad frame pays for the search
                 continue

@@ -193,18 +193,53 @@ def _spare_core() -> bool:
 
 
 class _DirectSeries(_Series):
-    """A :class:`_Series` that compresses whole chunks on a worker thread (zlib releases the GIL) and
-    writes them with ``write_direct_chunk``: the step loop does not wait for gzip.
+    """A :class:`_Series` that compresses whole chunks itself (zlib releases the GIL) and writes
+    them with ``write_direct_chunk``.
+
+    With a core to spare, one worker thread compresses while the step loop goes on. Without one,
+    each frame's chunks are split along the fish axis into one part per core and compressed on
+    all cores at once while the loop waits: numba's kernels are idle then, so nothing stalls.
 
     The bytes are exactly what HDF5's shuffle + deflate pipeline writes, so any HDF5 reader decodes
     them. A partial chunk (at a flush) is written padded and rewritten when it fills.
     """
 
-    def __init__(self, datasets, k: int, level: int, pool):
+    def __init__(self, datasets, k: int, level: int, pool, wait: bool = False):
         super().__init__(datasets, k)
         self.level = level
         self.pool = pool
-        self.pending: list[tuple[int, int, dict]] = []   # (start, end, {name: future})
+        self.wait = wait
+        self.pending: list[tuple[int, int, dict]] = []   # (start, end, {name: [future per part]})
+        self.part = {n: d.chunks[1] if d.ndim > 1 else 1 for n, d in datasets.items()}
+
+    def _pieces(self, n: str, b: np.ndarray) -> list[np.ndarray]:
+        """The chunks of buffer ``b`` along the fish axis, the last padded to full size."""
+        cf = self.part[n]
+        if b.ndim < 2 or cf >= b.shape[1]:
+            return [b]
+        out = []
+        for j in range(0, b.shape[1], cf):
+            piece = b[:, j:j + cf]
+            if piece.shape[1] < cf:
+                piece = np.concatenate([piece, np.zeros((b.shape[0], cf - piece.shape[1]) + b.shape[2:], b.dtype)], 1)
+            out.append(np.ascontiguousarray(piece))
+        return out
+
+    def _compress(self, copy: bool) -> dict:
+        if self.pool is None:
+            return {n: [_Done(_shuffled_deflate(p, self.level)) for p in self._pieces(n, b)]
+                    for n, b in self.buf.items()}
+        jobs = {n: [self.pool.submit(_shuffled_deflate, p.copy() if copy else p, self.level)
+                    for p in self._pieces(n, b)] for n, b in self.buf.items()}
+        return jobs
+
+    def _write_chunks(self, start: int, end: int, jobs: dict) -> None:
+        for n, d in self.ds.items():
+            if d.shape[0] < end:
+                d.resize(end, axis=0)
+            for j, job in enumerate(jobs[n]):
+                offset = (start,) + ((j * self.part[n],) if d.ndim > 1 else ()) + (0,) * max(0, d.ndim - 2)
+                d.id.write_direct_chunk(offset, job.result())
 
     def put(self, values) -> None:
         i = self.fill
@@ -213,39 +248,27 @@ class _DirectSeries(_Series):
         self.fill += 1
         self.dirty = True
         if self.fill == self.k:
-            if self.pool is None:
-                jobs = {n: _Done(_shuffled_deflate(b, self.level)) for n, b in self.buf.items()}
-            else:
-                jobs = {n: self.pool.submit(_shuffled_deflate, b.copy(), self.level) for n, b in self.buf.items()}
-            self.pending.append((self.start, self.start + self.k, jobs))
+            self.pending.append((self.start, self.start + self.k, self._compress(copy=not self.wait)))
             self.dirty = False
             self.start += self.k
             self.fill = 0
-        self.drain(wait=False)
+        self.drain(wait=self.wait)
 
     def drain(self, wait: bool) -> None:
         """Write finished chunks in order (all of them with ``wait``)."""
         while self.pending:
             start, end, jobs = self.pending[0]
-            if not wait and not all(f.done() for f in jobs.values()):
+            if not wait and not all(f.done() for fs in jobs.values() for f in fs):
                 return
-            for n, d in self.ds.items():
-                data = jobs[n].result()
-                if d.shape[0] < end:
-                    d.resize(end, axis=0)
-                d.id.write_direct_chunk((start,) + (0,) * (d.ndim - 1), data)
+            self._write_chunks(start, end, jobs)
             self.pending.pop(0)
 
     def write(self) -> None:
         self.drain(wait=True)
         if not self.dirty:
             return
-        end = self.start + self.fill
-        for n, d in self.ds.items():
-            data = _shuffled_deflate(self.buf[n], self.level)
-            if d.shape[0] < end:
-                d.resize(end, axis=0)
-            d.id.write_direct_chunk((self.start,) + (0,) * (d.ndim - 1), data)
+        jobs = self._compress(copy=False)
+        self._write_chunks(self.start, self.start + self.fill, jobs)
         self.dirty = False
 
 
@@ -293,8 +316,13 @@ class Recorder:
         self._closed = False
         self._swmr = False
         self._last_flush = _time.monotonic()
-        # a gzip thread only when a core is free: on a full machine it stalls numba's parallel kernels
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="school-gzip") if _spare_core() else None
+        # one gzip thread beside the loop when a core is free (a busy one stalls numba's parallel
+        # kernels); else every core compresses its part of each frame while the loop waits
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+        spare = _spare_core()
+        self._parts = 1 if spare else cores
+        self._pool = ThreadPoolExecutor(max_workers=1 if spare else cores, thread_name_prefix="school-gzip") \
+            if spare or cores > 1 else None
         f = self.f = h5py.File(self.path, "w", libver=("v110", "v110"))
         comp = dict(compression="gzip", compression_opts=int(compression), shuffle=True)
 
@@ -332,8 +360,10 @@ class Recorder:
                 e = g.create_group(el)
                 e["step"] = step      # hard links: H5MD lets elements share one clock
                 e["time"] = tim
+                # whole frames, split along the fish axis into one part per compressing core
+                part = max(1, -(-shape[0] // self._parts))
                 d = e.create_dataset("value", shape=(0,) + shape, maxshape=(None,) + shape, dtype=dtype,
-                                     chunks=(k,) + tuple(max(1, s) for s in shape), **comp)
+                                     chunks=(k, part) + tuple(max(1, s) for s in shape[1:]), **comp)
                 if el in UNITS and UNITS[el]:
                     d.attrs["unit"] = _s(UNITS[el])
                 if el == "mode":
@@ -359,8 +389,7 @@ class Recorder:
                 if name in UNITS and UNITS[name]:
                     d.attrs["unit"] = _s(UNITS[name])
                 odsets[name] = d
-            direct = all(d.chunks == (k,) + d.shape[1:] for d in dsets.values())
-            ser = _DirectSeries(dsets, k, int(compression), self._pool) if direct else _Series(dsets, k)
+            ser = _DirectSeries(dsets, k, int(compression), self._pool, wait=not spare)
             self._series.append((sp, ser, _Series(odsets, k_clock)))
 
         ev = f.create_group("events")

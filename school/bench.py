@@ -36,7 +36,7 @@ def scene(n: int, body: str = "swimmer", dt: float = 0.005, steps: int = 40, seg
                            "heading": [1, 0, 0], "speed": 0.5}}
     if body == "point":
         species["speed"] = 0.6
-        species["segments"] = 8
+        species["segments"] = 4  # a rigid agent: the fewest segments a species may have carry all it has
     half = side * 2
     return {
         "simulation": {"duration": steps * dt, "dt": dt, "frame_rate": frame_rate, "seed": 1,
@@ -85,7 +85,7 @@ def one(n: int, body: str, steps: int, dt: float) -> dict:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     loop = timer.total()
     return {
-        "fish": n, "body": body, "segments": 20 if body == "swimmer" else 8, "dt": dt, "steps": summary.steps,
+        "fish": n, "body": body, "segments": 20 if body == "swimmer" else 4, "dt": dt, "steps": summary.steps,
         "threads": numba.get_num_threads(), "steps_per_s": summary.steps / loop,
         "fish_steps_per_s": n * summary.steps / loop, "s_per_fish_step": loop / (n * summary.steps),
         "phase_share": {k: timer.seconds.get(k, 0.0) / loop for k in PHASES if k in timer.seconds},

@@ -131,13 +131,17 @@ class _Series:
         self.fill = 0       # frames in the buffer
         self.dirty = False  # frames in the buffer not yet on disk
 
-    def put(self, values: dict[str, np.ndarray]) -> None:
+    def _append(self, values: dict[str, np.ndarray]) -> bool:
+        """Buffer one frame; True when the chunk is full."""
         i = self.fill
         for n, b in self.buf.items():
             b[i] = values[n]
         self.fill += 1
         self.dirty = True
-        if self.fill == self.k:
+        return self.fill == self.k
+
+    def put(self, values: dict[str, np.ndarray]) -> None:
+        if self._append(values):
             self.write()
             self.start += self.k
             self.fill = 0
@@ -242,12 +246,7 @@ class _DirectSeries(_Series):
                 d.id.write_direct_chunk(offset, job.result())
 
     def put(self, values) -> None:
-        i = self.fill
-        for n, b in self.buf.items():
-            b[i] = values[n]
-        self.fill += 1
-        self.dirty = True
-        if self.fill == self.k:
+        if self._append(values):
             self.pending.append((self.start, self.start + self.k, self._compress(copy=not self.wait)))
             self.dirty = False
             self.start += self.k

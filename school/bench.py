@@ -27,7 +27,7 @@ PHASES = ("neighbours", "behaviours", "arbiter", "controllers", "kinematics", "p
 
 
 def scene(n: int, body: str = "swimmer", dt: float = 0.005, steps: int = 40, segments: int = 20,
-          frame_rate: float = 30.0, rate: float = 10.0) -> dict:
+          frame_rate: float = 30.0, rate: float = 10.0, compression: int = 1) -> dict:
     """A school of ``n`` fish in a box of about one body length per fish, cruising under reynolds."""
     L = 0.3
     side = (n * 1.5) ** (1 / 3) * L * 1.2  # 1.5 BL³ per fish: clear of the layout's overlap check
@@ -39,7 +39,7 @@ def scene(n: int, body: str = "swimmer", dt: float = 0.005, steps: int = 40, seg
         species["segments"] = 4  # a rigid agent: the fewest segments a species may have carry all it has
     half = side * 2
     return {
-        "simulation": {"duration": steps * dt, "dt": dt, "frame_rate": frame_rate, "seed": 1,
+        "simulation": {"duration": steps * dt, "dt": dt, "frame_rate": frame_rate, "seed": 1, "compression": compression,
                        "checkpoint_interval": 1e7},  # no checkpoint inside the timed run
         "world": {"bounds": {"min": [-half, -half, -half], "max": [half, half, half]}},
         "species": [species],
@@ -60,7 +60,7 @@ def _state_bytes(run_scene) -> float:
     return total / sum(g.n for g in run_scene.groups)
 
 
-def one(n: int, body: str, steps: int, dt: float) -> dict:
+def one(n: int, body: str, steps: int, dt: float, compression: int = 1) -> dict:
     """Run one case in this process and return its figures."""
     import resource
 
@@ -71,7 +71,7 @@ def one(n: int, body: str, steps: int, dt: float) -> dict:
     from .scenario import build
     from .timing import PhaseTimer
 
-    cfg = parse_config(scene(n, body, dt, steps), file="<bench>")
+    cfg = parse_config(scene(n, body, dt, steps, compression=compression), file="<bench>")
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     state = _state_bytes(build(cfg))
     timer = PhaseTimer()
@@ -85,7 +85,7 @@ def one(n: int, body: str, steps: int, dt: float) -> dict:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     loop = timer.total()
     return {
-        "fish": n, "body": body, "segments": 20 if body == "swimmer" else 4, "dt": dt, "steps": summary.steps,
+        "fish": n, "body": body, "compression": compression, "segments": 20 if body == "swimmer" else 4, "dt": dt, "steps": summary.steps,
         "threads": numba.get_num_threads(), "steps_per_s": summary.steps / loop,
         "fish_steps_per_s": n * summary.steps / loop, "s_per_fish_step": loop / (n * summary.steps),
         "phase_share": {k: timer.seconds.get(k, 0.0) / loop for k in PHASES if k in timer.seconds},
@@ -103,8 +103,8 @@ def _in_subprocess(args: list[str], env: dict) -> dict:
 
 
 def _main_one(argv: list[str]) -> None:
-    n, body, steps, dt = int(argv[0]), argv[1], int(argv[2]), float(argv[3])
-    print(json.dumps(one(n, body, steps, dt)))
+    n, body, steps, dt, comp = int(argv[0]), argv[1], int(argv[2]), float(argv[3]), int(argv[4])
+    print(json.dumps(one(n, body, steps, dt, comp)))
 
 
 def compile_seconds(env: dict) -> float:
@@ -127,7 +127,7 @@ def steps_for(n: int) -> int:
 
 
 def bench(swimmers=(1000, 10000, 100000), points=(1_000_000,), threads=(2,), scaling=10000, dt: float = 0.005,
-          compile_time: bool = True, progress: bool = True) -> dict:
+          compile_time: bool = True, progress: bool = True, compression: int = 1) -> dict:
     """Run every case and return the report (see docs/performance.md)."""
     from tqdm import tqdm
 
@@ -139,8 +139,9 @@ def bench(swimmers=(1000, 10000, 100000), points=(1_000_000,), threads=(2,), sca
     rows = []
     for n, body, t in tqdm(cases, desc="bench", unit="case", disable=not progress):
         env = {**base, "NUMBA_NUM_THREADS": str(t)}
-        rows.append(_in_subprocess([str(n), body, str(steps_for(n)), str(dt)], env))
-    report = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]}, "dt": dt, "cases": rows}
+        rows.append(_in_subprocess([str(n), body, str(steps_for(n)), str(dt), str(compression)], env))
+    report = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]}, "dt": dt,
+              "compression": compression, "cases": rows}
     sw = {(r["fish"], r["threads"]): r for r in rows if r["body"] == "swimmer"}
     top = max(threads)
     if len(swimmers) > 1:

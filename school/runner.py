@@ -279,7 +279,8 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
 
     target = out.with_name(out.name + ".resume") if resume else out
     rec = Recorder(target, cfg.to_toml(), cfg.simulation.seed, cfg.simulation.dt, metas, scene.state_dict(),
-                   observables=scene.observables(), event_names=EVENT_NAMES, flush_seconds=flush_seconds)
+                   observables=scene.observables(), event_names=EVENT_NAMES, flush_seconds=flush_seconds,
+                   compression=cfg.simulation.compression)
     if resume:
         try:
             rec.copy_frames(old.f, frames0, events0)

@@ -357,3 +357,21 @@ def test_probe_with_threads(small_run, tmp_path, monkeypatch):
                     r["mackerel"][el][:]
     finally:
         stop.set()
+
+
+def test_uncompressed_frames_hold_the_same_values(tmp_path, small_config, write_toml):
+    """simulation.compression = 0 writes frames without filters (faster recording) that read
+    back identical to the gzip default."""
+    files = {}
+    for level in (1, 0):
+        cfg = small_config(duration=0.5, count=3)
+        cfg["simulation"]["compression"] = level
+        files[level] = tmp_path / f"c{level}.h5"
+        assert main(["run", str(write_toml(cfg, f"c{level}.toml")), "-o", str(files[level]), "--no-progress"]) == 0
+    with open_run(files[1]) as a, open_run(files[0]) as b:
+        np.testing.assert_array_equal(a["mackerel"].backbone[:], b["mackerel"].backbone[:])
+        np.testing.assert_array_equal(a["mackerel"].position[:], b["mackerel"].position[:])
+    import h5py
+
+    with h5py.File(files[0]) as f:
+        assert f["particles/mackerel/backbone/value"].compression is None

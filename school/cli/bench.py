@@ -15,6 +15,8 @@ def add_parser(sub):
     p.add_argument("--scaling", type=int, default=10000,
                    help="also run this swimmer count on 1 thread for the speed-up (0: skip)")
     p.add_argument("--dt", type=float, default=0.005, help="physics step, s (default 5 ms)")
+    p.add_argument("--compression", type=int, default=1, choices=range(10), metavar="0..9",
+                   help="gzip level of the recorded frames (simulation.compression; 0: none)")
     p.add_argument("--no-compile", action="store_true", help="skip measuring the compile time")
     p.add_argument("--json", type=Path, default=Path("bench-results/bench.json"), help="output JSON")
     p.add_argument("--no-progress", action="store_true")
@@ -28,7 +30,7 @@ def run(args) -> int:
     if any(n <= 0 for n in args.swimmers + args.points) or any(t <= 0 for t in args.threads):
         raise SchoolError("bench: counts and threads must be positive (allowed: integers >= 1)")
     report = bench(args.swimmers, args.points, tuple(args.threads), args.scaling, args.dt,
-                   compile_time=not args.no_compile, progress=not args.no_progress)
+                   compile_time=not args.no_compile, progress=not args.no_progress, compression=args.compression)
     print(format_report(report))
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(report, indent=2))

@@ -167,7 +167,10 @@ class _Series:
 
 
 def _shuffled_deflate(a: np.ndarray, level: int) -> bytes:
-    """One chunk as HDF5's shuffle + deflate filters store it (byte planes, then a zlib stream)."""
+    """One chunk as HDF5's shuffle + deflate filters store it (byte planes, then a zlib stream);
+    level 0: the raw chunk of a dataset without filters."""
+    if level == 0:
+        return np.ascontiguousarray(a).tobytes()
     b = np.ascontiguousarray(a).view(np.uint8).reshape(-1, a.dtype.itemsize)
     return zlib.compress(np.ascontiguousarray(b.T).tobytes(), level)
 
@@ -323,7 +326,7 @@ class Recorder:
         self._pool = ThreadPoolExecutor(max_workers=1 if spare else cores, thread_name_prefix="school-gzip") \
             if spare or cores > 1 else None
         f = self.f = h5py.File(self.path, "w", libver=("v110", "v110"))
-        comp = dict(compression="gzip", compression_opts=int(compression), shuffle=True)
+        comp = dict(compression="gzip", compression_opts=int(compression), shuffle=True) if compression else {}
 
         h = f.create_group("h5md")
         h.attrs["version"] = np.array([1, 1], np.int32)

@@ -27,7 +27,7 @@ PHASES = ("neighbours", "behaviours", "arbiter", "controllers", "kinematics", "p
 
 
 def scene(n: int, body: str = "swimmer", dt: float = 0.005, steps: int = 40, segments: int = 20,
-          frame_rate: float = 30.0, rate: float = 10.0, compression: int = 1) -> dict:
+          frame_rate: float = 30.0, rate: float = 10.0, compression: int = 0) -> dict:
     """A school of ``n`` fish in a box of about one body length per fish, cruising under reynolds."""
     L = 0.3
     side = (n * 1.5) ** (1 / 3) * L * 1.2  # 1.5 BL³ per fish: clear of the layout's overlap check
@@ -60,7 +60,7 @@ def _state_bytes(run_scene) -> float:
     return total / sum(g.n for g in run_scene.groups)
 
 
-def one(n: int, body: str, steps: int, dt: float, compression: int = 1) -> dict:
+def one(n: int, body: str, steps: int, dt: float, compression: int = 0) -> dict:
     """Run one case in this process and return its figures."""
     import resource
 
@@ -127,7 +127,7 @@ def steps_for(n: int) -> int:
 
 
 def bench(swimmers=(1000, 10000, 100000), points=(1_000_000,), threads=(2,), scaling=10000, dt: float = 0.005,
-          compile_time: bool = True, progress: bool = True, compression: int = 1) -> dict:
+          compile_time: bool = True, progress: bool = True, compression: int = 0) -> dict:
     """Run every case and return the report (see docs/performance.md)."""
     from tqdm import tqdm
 

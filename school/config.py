@@ -68,8 +68,8 @@ class SimulationConfig(Strict):
     frame_rate: float = Field(60.0, gt=0.0, le=1.0e5, description="recorded frames per second")
     seed: int = Field(1, ge=0, le=2**63 - 1, description="seed of the one numpy Generator")
     checkpoint_interval: float = Field(1.0, gt=0.0, le=1.0e7, description="s of simulated time between checkpoints")
-    compression: int = Field(1, ge=0, le=9, description="gzip level of the recorded frames; 0: none (larger files, "
-                                                         "faster recording)")
+    compression: int = Field(0, ge=0, le=9, description="gzip level of the recorded frames; 0: none (gzip saves ~25 % "
+                                                         "of the file and costs ~40 % of a step at 10k fish)")
 
 
 class Bounds(Strict):

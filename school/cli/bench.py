@@ -15,7 +15,7 @@ def add_parser(sub):
     p.add_argument("--scaling", type=int, default=10000,
                    help="also run this swimmer count on 1 thread for the speed-up (0: skip)")
     p.add_argument("--dt", type=float, default=0.005, help="physics step, s (default 5 ms)")
-    p.add_argument("--compression", type=int, default=1, choices=range(10), metavar="0..9",
+    p.add_argument("--compression", type=int, default=0, choices=range(10), metavar="0..9",
                    help="gzip level of the recorded frames (simulation.compression; 0: none)")
     p.add_argument("--no-compile", action="store_true", help="skip measuring the compile time")
     p.add_argument("--json", type=Path, default=Path("bench-results/bench.json"), help="output JSON")

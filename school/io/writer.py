@@ -321,7 +321,7 @@ class Recorder:
         # one gzip thread beside the loop when a core is free (a busy one stalls numba's parallel
         # kernels); else every core compresses its part of each frame while the loop waits
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-        spare = _spare_core()
+        spare = _spare_core() or not compression  # raw frames need no compressing core
         self._parts = 1 if spare else cores
         self._pool = ThreadPoolExecutor(max_workers=1 if spare else cores, thread_name_prefix="school-gzip") \
             if spare or cores > 1 else None

@@ -193,7 +193,7 @@ class RapidStart:
     speed_at: float           # m/s, 0.2 s (or ``at``) after the command
     stage_time: float         # s, stages 1 + 2
     heading_change: float     # rad, beat-averaged, after the fish settles
-    peak_turn_rate: float     # rad/s, beat-scale smoothed
+    peak_turn_rate: float     # rad/s, of the body-frame yaw smoothed over 10 ms
     max_joint: float          # rad
     track: Track
 

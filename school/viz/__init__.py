@@ -15,6 +15,12 @@ Options
 >>> img = render_frame("runs/school.h5", frame=-1, camera="follow", size=(960, 540))   # doctest: +SKIP
 """
 
+import os
+
+# Without a display, go straight to VTK's EGL path: trying X first prints a warning per process.
+if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+
 from .camera import CAMERA_MODES, CameraPath, CameraStyle, camera_path
 from .color import fish_tints, vertex_colors
 from .data import RunView, parse_frames

@@ -29,6 +29,7 @@ from ..runner import _behaviour_events, species_meta
 from ..scenario import build
 from ..simulation import EVENT_NAMES
 from ..viz.camera import CAMERA_MODES, CameraStyle
+from ..viz.controls import Controls
 from ..viz.scene import Look, Scene
 from .live import LiveView, kernel_threads, restore_threads
 from .window import UPPER_LEFT, require_display, run_window
@@ -55,7 +56,7 @@ def default_scenario() -> dict:
     return {"simulation": {"duration": 3600.0}, "species": [{"name": "fish", "count": 1}]}
 
 
-class Driver:
+class Driver(Controls):
     """A live simulation with one fish under the animator's control.
 
     Parameters
@@ -291,13 +292,6 @@ class Driver:
                 "space": self.rapid_start, "c": self.next_camera, "plus": self.zoom_in, "equal": self.zoom_in,
                 "KP_Add": self.zoom_in, "minus": self.zoom_out, "KP_Subtract": self.zoom_out}
 
-    def on_key(self, key: str) -> bool:
-        """Dispatch a key symbol (VTK names); False if unbound."""
-        fn = self.keys.get(key)
-        if fn is None:
-            return False
-        fn()
-        return True
 
     # -- time --------------------------------------------------------------
     def _steer(self) -> None:
@@ -431,11 +425,6 @@ class Driver:
             self.scene = None
             restore_threads(self._threads)
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 __all__ = ["Driver", "HELP", "default_scenario"]

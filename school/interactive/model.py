@@ -33,6 +33,7 @@ from ..runner import species_meta
 from ..simulation import Simulation, max_dt
 from ..species import PROPULSION_MODES, Body
 from ..viz.camera import CameraStyle
+from ..viz.controls import Controls
 from ..viz.scene import Look, Scene
 from .live import LiveView, kernel_threads, restore_threads
 from .tomlfile import dumps as toml_dumps
@@ -114,7 +115,7 @@ def load_species(config, name: str | None = None) -> tuple[Species, float, float
     return cfg.species[names.index(name)], cfg.world.water_density, cfg.simulation.dt
 
 
-class Modeller:
+class Modeller(Controls):
     """A species edited live on one fish swimming in place.
 
     Parameters
@@ -382,13 +383,6 @@ class Modeller:
         return {"t": self.preview_turn, "r": self.preview_rapid_start, "s": self.save, "space": self.toggle_pause,
                 "v": self.toggle_view}
 
-    def on_key(self, key: str) -> bool:
-        """Dispatch a key symbol; False if unbound."""
-        fn = self.keys.get(key)
-        if fn is None:
-            return False
-        fn()
-        return True
 
     def image(self) -> np.ndarray:
         """The current view, (H, W, 3) uint8."""
@@ -422,11 +416,6 @@ class Modeller:
             self.scene = None
             restore_threads(self._threads)
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
     # -- internals -----------------------------------------------------------
     def _slider(self, name: str) -> Slider:

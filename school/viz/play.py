@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import SchoolError
 from .camera import CAMERA_MODES
+from .controls import Controls
 from .render import run_frame_rate
 from .scene import Look, Scene
 
@@ -34,7 +35,7 @@ def have_display() -> bool:
     return True
 
 
-class Player:
+class Player(Controls):
     """A run in a window with a time slider and playback keys.
 
     Parameters
@@ -144,13 +145,6 @@ class Player:
         else:
             self._update_hud()
 
-    def on_key(self, key: str) -> bool:
-        """Dispatch a key symbol (VTK names: 'space', 'plus', 'minus', 'c', '1', ...); False if unbound."""
-        fn = self.keys.get(key)
-        if fn is None:
-            return False
-        fn()
-        return True
 
     def on_slider(self, value: float) -> None:
         """The slider moved to ``value`` (a frame index)."""
@@ -202,11 +196,6 @@ class Player:
     def close(self) -> None:
         self.scene.close()
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 __all__ = ["Player", "SPEEDS", "have_display"]

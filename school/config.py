@@ -672,19 +672,20 @@ def _get(data, loc):
     return data
 
 
-def read_toml(path: str | Path) -> dict:
-    """Parse a TOML file; a missing or malformed file is a :class:`SchoolError`."""
+def read_toml(path: str | Path, what: str = "a TOML scenario file", docs: str = "docs/config.md") -> dict:
+    """Parse a TOML file; a missing or malformed file is a :class:`SchoolError` naming ``what`` it
+    should be and the ``docs`` that describe it."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise SchoolError(f"{p}: (file): no such file (allowed: a TOML scenario file)") from None
+        raise SchoolError(f"{p}: (file): no such file (allowed: {what})") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise SchoolError(f"{p}: (file): cannot read: {exc} (allowed: a UTF-8 TOML file)") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise SchoolError(f"{p}: (syntax): {exc} (allowed: TOML, see docs/config.md)") from None
+        raise SchoolError(f"{p}: (syntax): {exc} (allowed: TOML, see {docs})") from None
 
 
 def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None) -> Scenario:

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Scenario, apply_overrides, parse_config
+from ..config import Scenario, apply_overrides, parse_config, read_toml
 from ..errors import SchoolError
 
 TOP_KEYS = ("base", "set", "sweep", "summary")
@@ -171,19 +171,6 @@ def _unknown(file, where: str, key: str, allowed) -> str:
 
 
 # ---------------------------------------------------------------- the sweep file's own tables
-
-
-def _read(path: Path) -> dict:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SchoolError(f"{path}: (file): no such file (allowed: a TOML sweep file, see docs/sweep.md)") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SchoolError(f"{path}: (file): cannot read: {exc} (allowed: a UTF-8 TOML file)") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SchoolError(f"{path}: (syntax): {exc} (allowed: TOML, see docs/sweep.md)") from None
 
 
 def _ranges(path, table, problems) -> list[tuple[str, tuple]]:
@@ -346,7 +333,7 @@ def load_sweep(path: str | Path) -> Sweep:
         own tables, then any key or value that no variant's scenario accepts.
     """
     path = Path(path)
-    data = _read(path)
+    data = read_toml(path, "a TOML sweep file, see docs/sweep.md", "docs/sweep.md")
     problems: list[str] = []
     for k in data:
         if k not in TOP_KEYS:
@@ -432,7 +419,6 @@ def load_sweep(path: str | Path) -> Sweep:
         raise SchoolError("\n".join(problems))
 
     base = (path.parent / base_text).resolve() if not Path(base_text).is_absolute() else Path(base_text)
-    from ..config import read_toml
 
     if not base.is_file():
         raise SchoolError(f"{path}: base: {base_text!r}: no such file {base} (allowed: a scenario TOML file, "

@@ -61,24 +61,12 @@ class Source:
     """
 
     def __init__(self, run_path, frames=None):
-        from ..io import open_run
+        from ..viz.data import drawable_species, open_run_file
 
-        try:
-            self.run = open_run(run_path)
-        except SchoolError as exc:
-            msg = str(exc)
-            raise SchoolError(msg if "allowed" in msg else f"{msg} (allowed: a run file written by `school run`)") \
-                from None
+        self.run, self._own = open_run_file(run_path)
         self.path = Path(self.run.path)
         try:
-            self.species = [self.run[name] for name in self.run.species]
-            if not self.species:
-                raise SchoolError(f"{self.path}: the run file has no species (allowed: a run written by `school run`)")
-            for sp in self.species:
-                bb = sp.backbone.shape
-                if len(bb) != 4 or bb[2] < 2 or bb[3] != 3 or sp.length is None or sp.length.shape != (sp.count,):
-                    raise SchoolError(f"{self.path}: particles/{sp.name}: backbone {bb} or length does not match "
-                                      "(allowed: backbone (T, N, n+1, 3), length (N,))")
+            self.species = drawable_species(self.run)
             self.frames = frame_range(frames, self.run.n_frames, self.path)
             all_times = np.asarray(self.run.times, np.float64)
             self.times = all_times[self.frames.start:self.frames.stop:self.frames.step]
@@ -122,7 +110,8 @@ class Source:
         return np.asarray(sp[element][int(idx[0]):int(idx[-1]) + 1:step])
 
     def close(self) -> None:
-        self.run.close()
+        if self._own:
+            self.run.close()
 
     def __enter__(self):
         return self

@@ -72,6 +72,36 @@ def _smooth(x: np.ndarray, t: np.ndarray, tau: float) -> np.ndarray:
     return y
 
 
+def open_run_file(run):
+    """``(Run, owned)``: a path is opened (its errors name the allowed input), an open Run is used as is."""
+    from ..io import open_run
+    from ..io.reader import Run
+
+    if isinstance(run, Run):
+        return run, False
+    try:
+        return open_run(run), True
+    except SchoolError as exc:
+        msg = str(exc)
+        if "allowed" not in msg:
+            msg += " (allowed: a run file written by `school run`)"
+        raise SchoolError(msg) from None
+
+
+def drawable_species(run) -> list:
+    """The run's species, each checked to hold backbones and lengths a surface can be built on."""
+    path = Path(run.path)
+    species = [run[name] for name in run.species]
+    if not species:
+        raise SchoolError(f"{path}: the run file has no species (allowed: a run written by `school run`)")
+    for sp in species:
+        bb = sp.backbone.shape
+        if len(bb) != 4 or bb[2] < 2 or bb[3] != 3 or sp.length is None or sp.length.shape != (sp.count,):
+            raise SchoolError(f"{path}: particles/{sp.name}: backbone {bb} or length does not match "
+                              "(allowed: backbone (T, N, n+1, 3), length (N,))")
+    return species
+
+
 class RunView:
     """A run file opened for drawing.
 
@@ -96,30 +126,13 @@ class RunView:
     """
 
     def __init__(self, run):
-        from ..io import open_run
-        from ..io.reader import Run
-
-        self._own = not isinstance(run, Run)
-        try:
-            self.run = open_run(run) if self._own else run
-        except SchoolError as exc:
-            msg = str(exc)
-            if "allowed" not in msg:
-                msg += " (allowed: a run file written by `school run`)"
-            raise SchoolError(msg) from None
+        self.run, self._own = open_run_file(run)
         self.path = Path(self.run.path)
         try:
-            self.species = [self.run[name] for name in self.run.species]
+            self.species = drawable_species(self.run)
             self.n_frames = int(self.run.n_frames)
-            if not self.species:
-                raise SchoolError(f"{self.path}: the run file has no species (allowed: a run written by `school run`)")
             if self.n_frames <= 0:
                 raise SchoolError(f"{self.path}: the run file holds no frames (allowed: a run with at least one frame)")
-            for sp in self.species:
-                bb = sp.backbone.shape
-                if len(bb) != 4 or bb[2] < 2 or bb[3] != 3 or sp.length is None or sp.length.shape != (sp.count,):
-                    raise SchoolError(f"{self.path}: particles/{sp.name}: backbone {bb} or length does not match "
-                                      "(allowed: backbone (T, N, n+1, 3), length (N,))")
             self.times = np.asarray(self.run.times, np.float64)
             self._world()
             self._track()

@@ -224,19 +224,25 @@ def neighbours(
     self_index = np.arange(n, dtype=np.int64) if same else np.full(n, -1, np.int64)
     if k_nearest is not None:
         return _k_nearest(qry, src, hd, float(radius), cos_half, use_fov, self_index, k_cap, fov)
+    cells = _cells(src, float(radius))
     while True:
-        index, dist2 = _search(qry, src, hd, r2, float(radius), cos_half, use_fov, self_index, k_cap, total)
+        index, dist2 = _search(qry, cells, hd, r2, cos_half, use_fov, self_index, k_cap, total)
         worst = int(total.max())
         if worst <= k_cap:
             break
-        k_cap = max(worst, int(1.5 * k_cap) + 1)  # overflow: grow with headroom, rerun
+        k_cap = max(worst, int(1.5 * k_cap) + 1)  # overflow: grow with headroom, rerun on the same cells
     return NeighbourList(index, np.minimum(total, k_cap), dist2, k_cap)
 
 
-def _search(qry, src, hd, r2, radius, cos_half, use_fov, self_index, k_cap, total):
+def _cells(src, radius):
+    """The cell list of ``src`` for searches within ``radius``: (lo, cell, dims, start, order, srt)."""
     lo, cell, dims = _grid(src, radius)
     start, order = _build_cells(src, lo, cell, dims)
-    srt = src[order]
+    return lo, cell, dims, start, order, src[order]
+
+
+def _search(qry, cells, hd, r2, cos_half, use_fov, self_index, k_cap, total):
+    lo, cell, dims, start, order, srt = cells
     n = qry.shape[0]
     index = np.empty((n, k_cap), np.int64)
     dist2 = np.empty((n, k_cap), np.float64)
@@ -254,12 +260,12 @@ def _k_nearest(qry, src, hd, radius, cos_half, use_fov, self_index, k, fov):
     visible = max((1.0 - np.cos(np.radians(0.5 * fov))) / 2.0, 1e-3)
     density = src.shape[0] / float(np.prod(ext))
     r = min(radius, (3.0 * 2.0 * k / (4.0 * np.pi * density * visible)) ** (1.0 / 3.0))
-    index, dist2 = _search(qry, src, hd, r * r, r, cos_half, use_fov, self_index, k, total)
+    index, dist2 = _search(qry, _cells(src, r), hd, r * r, cos_half, use_fov, self_index, k, total)
     short = np.flatnonzero(total < k)
     while short.size and r < radius:
         r = min(radius, 2.0 * r)
         t2 = np.zeros(short.size, np.int64)
-        i2, d2 = _search(qry[short], src, hd[short], r * r, r, cos_half, use_fov, self_index[short], k, t2)
+        i2, d2 = _search(qry[short], _cells(src, r), hd[short], r * r, cos_half, use_fov, self_index[short], k, t2)
         index[short], dist2[short], total[short] = i2, d2, t2
         short = short[t2 < k]
     return NeighbourList(index, np.minimum(total, k), dist2, k)

@@ -26,17 +26,21 @@ class SteadySwim:
     max_joint: float            # largest angle between adjacent segments seen, rad
 
 
-def lateral_excursion(points: np.ndarray, com: np.ndarray) -> float:
-    """Peak-to-peak sideways excursion of ``points`` (T,3) about the straight
-    line fitted through ``com`` (T,3), in the horizontal plane."""
-    d = com[-1, :2] - com[0, :2]
-    d = d / np.linalg.norm(d)
-    lat = np.array([-d[1], d[0]])
-    y = (points[:, :2] - com[0, :2]) @ lat
+def lateral_excursion(points: np.ndarray, com: np.ndarray) -> np.ndarray:
+    """Peak-to-peak sideways excursion of ``points`` (T,3) or (T,F,3) about the straight line
+    fitted through ``com`` (same shape), in the horizontal plane; one value per fish."""
+    points, com = np.asarray(points, float), np.asarray(com, float)
+    if points.ndim == 2:
+        return lateral_excursion(points[:, None], com[:, None])[0]
+    d = com[-1, :, :2] - com[0, :, :2]
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    lat = np.stack([-d[:, 1], d[:, 0]], axis=1)                        # (F,2)
+    y = np.einsum("tfk,fk->tf", points[..., :2] - com[0, :, :2], lat)  # (T,F)
     # remove any slow drift of the path so only the oscillation counts
-    t = np.arange(len(y))
-    y = y - np.polyval(np.polyfit(t, y, 2), t)
-    return float(y.max() - y.min())
+    t = np.arange(y.shape[0], dtype=float)
+    design = np.stack([t * t, t, np.ones_like(t)], axis=1)
+    y = y - design @ np.linalg.lstsq(design, y, rcond=None)[0]
+    return y.max(axis=0) - y.min(axis=0)
 
 
 def steady_swim(frequency=5.0, length: float = 0.3, propulsion: str = "carangiform",
@@ -67,8 +71,8 @@ def steady_swim(frequency=5.0, length: float = 0.3, propulsion: str = "carangifo
         if j >= 0:
             head[j], tail[j], com[j] = g.backbone[:, 0], g.backbone[:, -1], g.position
     u = surge[-keep:].mean(axis=0)
-    a_tail = np.array([lateral_excursion(tail[:, k], com[:, k]) for k in range(F)])
-    a_head = 0.5 * np.array([lateral_excursion(head[:, k], com[:, k]) for k in range(F)])
+    a_tail = lateral_excursion(tail, com)
+    a_head = 0.5 * lateral_excursion(head, com)
     v_wave = body.wavelength * length * freqs
     with np.errstate(divide="ignore", invalid="ignore"):
         st = np.where(u > 0, freqs * a_tail / u, np.inf)

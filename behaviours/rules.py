@@ -291,6 +291,20 @@ def sphere_kernel(pos, heading, length, reach, centres, radii, margin, gain, out
         out[i, 2] += g * az
 
 
+@njit(cache=True, inline="always")
+def _wall_push(x, ahead, inner_lo, inner_hi, band):
+    """Push along one axis (≤ 1 each way) of a body from ``x`` to ``ahead`` that reaches past
+    the inner faces of a band ``band`` wide; both kernels below share it, allocation-free."""
+    push = 0.0
+    over_hi = max(ahead, x) - inner_hi
+    over_lo = inner_lo - min(ahead, x)
+    if over_hi > 0.0:
+        push -= min(over_hi / band, 1.0)
+    if over_lo > 0.0:
+        push += min(over_lo / band, 1.0)
+    return push
+
+
 @njit(cache=True, parallel=True)
 def wall_kernel(pos, heading, length, reach, lo, hi, margin, gain, out):
     """Look-ahead avoidance of the walls of an axis-aligned box (fish inside).
@@ -304,16 +318,10 @@ def wall_kernel(pos, heading, length, reach, lo, hi, margin, gain, out):
     for i in prange(pos.shape[0]):
         m = margin * length[i]
         span = reach[i] + m
-        s = np.zeros(3)
-        for k in range(3):
-            f = pos[i, k] + reach[i] * heading[i, k]
-            over_hi = max(f, pos[i, k]) - (hi[k] - m)
-            over_lo = (lo[k] + m) - min(f, pos[i, k])
-            if over_hi > 0.0:
-                s[k] -= min(over_hi / span, 1.0)
-            if over_lo > 0.0:
-                s[k] += min(over_lo / span, 1.0)
-        sx, sy, sz = _turnable(s[0], s[1], s[2], heading[i, 0], heading[i, 1], heading[i, 2])
+        sx, sy, sz = _turnable(_wall_push(pos[i, 0], pos[i, 0] + reach[i] * heading[i, 0], lo[0] + m, hi[0] - m, span),
+                               _wall_push(pos[i, 1], pos[i, 1] + reach[i] * heading[i, 1], lo[1] + m, hi[1] - m, span),
+                               _wall_push(pos[i, 2], pos[i, 2] + reach[i] * heading[i, 2], lo[2] + m, hi[2] - m, span),
+                               heading[i, 0], heading[i, 1], heading[i, 2])
         out[i, 0] += gain[i] * sx
         out[i, 1] += gain[i] * sy
         out[i, 2] += gain[i] * sz
@@ -325,15 +333,10 @@ def containment_kernel(pos, heading, length, lo, hi, margin, gain, out):
     beyond it, pull inward by depth/band (≤ 1). lo, hi (3,) m; out (N, 3) m/s."""
     for i in prange(pos.shape[0]):
         m = margin * length[i]
-        s = np.zeros(3)
-        for k in range(3):
-            dh = pos[i, k] - (hi[k] - m)
-            dl = (lo[k] + m) - pos[i, k]
-            if dh > 0.0:
-                s[k] -= min(dh / m, 1.0)
-            if dl > 0.0:
-                s[k] += min(dl / m, 1.0)
-        sx, sy, sz = _turnable(s[0], s[1], s[2], heading[i, 0], heading[i, 1], heading[i, 2])
+        sx, sy, sz = _turnable(_wall_push(pos[i, 0], pos[i, 0], lo[0] + m, hi[0] - m, m),
+                               _wall_push(pos[i, 1], pos[i, 1], lo[1] + m, hi[1] - m, m),
+                               _wall_push(pos[i, 2], pos[i, 2], lo[2] + m, hi[2] - m, m),
+                               heading[i, 0], heading[i, 1], heading[i, 2])
         out[i, 0] += gain[i] * sx
         out[i, 1] += gain[i] * sy
         out[i, 2] += gain[i] * sz

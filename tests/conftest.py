@@ -25,6 +25,11 @@ CONFIGS = sorted(p for p in (REPO / "configs").glob("*.toml") if _is_scenario(p)
 
 # numba caches compiled kernels here, so subprocesses load instead of compiling
 os.environ.setdefault("NUMBA_CACHE_DIR", str(REPO / ".numba_cache"))
+# under pytest-xdist, share the cores between the workers: two workers of two numba threads each
+# on two cores oversubscribe them, and numba's parallel kernels then wait on one another
+if "PYTEST_XDIST_WORKER_COUNT" in os.environ:
+    _cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    os.environ.setdefault("NUMBA_NUM_THREADS", str(max(1, _cores // int(os.environ["PYTEST_XDIST_WORKER_COUNT"]))))
 
 
 @pytest.fixture

@@ -10,13 +10,13 @@ update it runs, in order:
    and world avoidance), then the arbiter, which writes ``commands``;
 3. **dead fish** get ``STEADY`` at speed 0 (they stop).
 
-Groups are duck-typed: ``name``, ``role`` ("prey"/"predator"), ``n``,
-``length`` (N,) m, ``position``/``velocity``/``heading`` (N, 3), ``yaw``
-(N,), ``alive`` (N,) bool, ``commands``. Optional: ``body == "point"``
-(point agents get a ``TURN`` request for any heading error, since turning
-costs them nothing, and keep a constant speed per fish) and
-``cruise_speed`` (N,) m/s (point agents' ``species.speed``; swimmers use
-``arbiter.speed`` BL/s).
+Groups are :class:`school.group.FishGroup`: ``name``, ``role``
+("prey"/"predator"), ``n``, ``length`` (N,) m, ``position``/``velocity``/
+``heading`` (N, 3), ``yaw`` (N,), ``alive`` (N,) bool, ``commands``. By
+``kind``: point agents get a ``TURN`` request for any heading error, since
+turning costs them nothing, and cruise at their own ``cruise_speed`` (N,)
+m/s (``species.speed``); swimmers cruise at ``arbiter.speed`` BL/s, each
+with its own tail-amplitude factor.
 
 Rates: :meth:`Behaviour.step` is called before every physics step; it runs
 :meth:`Behaviour.update` when one is due (every ``1/rate`` s) and, between
@@ -43,6 +43,8 @@ import numpy as np
 
 from school.commands import RAPID_START, STEADY, TURN
 from school.errors import SchoolError
+from school.group import POINT, SWIMMER
+from school.vocabulary import EVENT_CAPTURE
 from school.timing import NULL_TIMER
 
 from .arbiter import ArbiterState, arbitrate
@@ -53,16 +55,13 @@ from .predators import PredatorState, captures, choose_targets, pursue, snout
 from .reynolds import prioritised_sum, reynolds_steering
 from .rules import RULES, RuleContext, perceived_threat
 
-__all__ = ["Behaviour", "Events", "EVENT_KINDS"]
-
-EVENT_KINDS = ("turn_start", "rapid_start", "capture")
-TURN_START, RAPID_START_EVENT, CAPTURE = 0, 1, 2
+__all__ = ["Behaviour", "Events"]
 
 
 @dataclass
 class Events:
     """Events of one update, shapes (E,). ``species`` indexes the groups list
-    as passed; ``kind`` indexes :data:`EVENT_KINDS`; ``value``: commanded
+    as passed; ``kind`` is a code of :data:`school.vocabulary.EVENT_NAMES`; ``value``: commanded
     turn (rad), escape yaw (rad) or the capturing predator's index."""
 
     time: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -171,7 +170,7 @@ class Behaviour:
                 predator=PredatorState.new(g.n) if g.role == "predator" else None,
             )
             self._state[g.name] = st
-            if hasattr(g, "amplitude_scale"):  # swimmers: each fish its own gait
+            if g.kind == SWIMMER:  # each fish its own gait
                 g.amplitude_scale[:] = st.arbiter.gait_factor
         return st
 
@@ -241,7 +240,7 @@ class Behaviour:
             for a, b in zip(pi, qi):
                 gq = groups[owner[b]]
                 gq.alive[local[b]] = False
-                events.append(Events.of(time, owner[b], [local[b]], CAPTURE, [rows[a]]))
+                events.append(Events.of(time, owner[b], [local[b]], EVENT_CAPTURE, [rows[a]]))
             sub.last_capture[pi] = time
             sub.rest_until[pi] = time + pc.rest_time  # a pass after a catch
             sub.sprint_start[pi] = -np.inf
@@ -274,7 +273,7 @@ class Behaviour:
             if rows.shape[0] == 0:
                 continue
             L = g.length[rows]
-            base = g.cruise_speed[rows] if hasattr(g, "cruise_speed") else cfg.arbiter.speed * L
+            base = g.cruise_speed[rows] if g.kind == POINT else cfg.arbiter.speed * L
             cruise = base * st.arbiter.speed_factor[rows]
             pos = np.ascontiguousarray(g.position[rows], dtype=float)
             head = np.ascontiguousarray(g.heading[rows], dtype=float)
@@ -314,7 +313,7 @@ class Behaviour:
                 threat_dist, which = perceived_threat(pos, head, pred_pos, cos_half, cfg.reynolds.flee.rear_detection)
                 to = pred_pos[np.maximum(which, 0)] - pos
                 threat_yaw = np.arctan2(to[:, 1], to[:, 0])
-            point = getattr(g, "body", "swimmer") == "point"
+            point = g.kind == POINT
             speed_range = (cruise, cruise) if point else (cfg.arbiter.min_speed * L, cfg.arbiter.max_speed * L)
             self._arbitrate(g, rows, desired, cfg, st, time, events, k, threat_dist, threat_yaw,
                             uniforms[rows], speed_range=speed_range)
@@ -326,7 +325,7 @@ class Behaviour:
     # ----------------------------------------------------------------- helpers
     def _arbitrate(self, g, rows, desired, cfg, st, time, events, k, threat_dist=None, threat_yaw=None,
                    uniforms=None, speed_range=None):
-        point = getattr(g, "body", "swimmer") == "point"
+        point = g.kind == POINT
         acfg = cfg.arbiter.model_copy(update={"turn_threshold": 0.0}) if point else cfg.arbiter
         with self.timer("arbiter"):
             arbitrate(g.commands, rows, g.yaw[rows], desired, g.length[rows], acfg, st.arbiter, time,

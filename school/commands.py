@@ -37,8 +37,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-STEADY, TURN, RAPID_START = 0, 1, 2
-MODE_NAMES = ("steady", "turn", "rapid_start")
+from .vocabulary import MODE_NAMES, RAPID_START, STEADY, TURN  # noqa: F401  (modes are part of the interface)
 
 
 @dataclass

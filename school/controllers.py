@@ -35,7 +35,7 @@ NCTL = 23
  P_RBEND, P_RS1, P_RS2, P_RRET, P_RBURST, P_RBT, P_MAXPITCH, P_PRATE, P_RMIN, P_TRECOIL, P_RBAMP, P_SPGAIN) = range(25)
 NPAR = 25
 
-EVENT_NONE, EVENT_TURN, EVENT_RAPID = -1, 0, 1
+from .vocabulary import EVENT_NONE, EVENT_RAPID, EVENT_TURN  # noqa: E402  (codes the kernels write)
 
 MAX_STROKES = 6
 TURN_FULL = np.pi / 2  # heading error that calls for a full-strength bend

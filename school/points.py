@@ -25,7 +25,7 @@ direction by at most ``rate·dt``, the speed relaxes toward its target over
 along the new heading. Dead agents (``alive`` False) stop.
 
 A started turn or rapid start is reported in ``event_kind``/``event_value``
-for that step, with the codes of :mod:`school.controllers`, so the run loop
+for that step, with the codes of :mod:`school.vocabulary`, so the run loop
 records the events of point agents and swimmers alike.
 """
 
@@ -37,8 +37,8 @@ import numpy as np
 from numba import njit, prange
 
 from .commands import RAPID_START, STEADY, TURN, Commands
-from .controllers import EVENT_NONE, EVENT_RAPID, EVENT_TURN
-from .errors import NonFiniteStateError
+from .vocabulary import EVENT_NONE, EVENT_RAPID, EVENT_TURN
+from .group import POINT, check_finite
 
 __all__ = ["PointGroup"]
 
@@ -151,7 +151,7 @@ def _straight(pos, heading, length, out):
 
 
 class PointGroup:
-    """A species of point agents; the structure of arrays a swimming group has.
+    """A species of point agents: a :class:`~school.group.FishGroup` of kind ``"point"``.
 
     Parameters
     ----------
@@ -176,6 +176,8 @@ class PointGroup:
 
     body = "point"
     kind = "point"
+
+    kind = POINT
 
     def __init__(self, name: str, n: int, length=1.0, speed=0.6, turn_rate: float = 180.0, role: str = "prey",
                  position: Optional[np.ndarray] = None, heading: Optional[np.ndarray] = None, segments: int = 8,
@@ -249,10 +251,9 @@ class PointGroup:
         self._derive()
 
     def check_finite(self, time: float) -> None:
-        """Raise :class:`NonFiniteStateError` if any agent's position or heading is NaN or infinite."""
-        bad = ~(np.isfinite(self.position).all(axis=1) & np.isfinite(self.heading).all(axis=1))
-        if bad.any():
-            raise NonFiniteStateError(self.name, int(np.flatnonzero(bad)[0]), time)
+        """Raise :class:`~school.errors.NonFiniteStateError` if an agent's position, velocity or heading is not
+        finite (the backbone is drawn from the position and heading)."""
+        check_finite(self.name, time, {"position": self.position, "velocity": self.velocity, "heading": self.heading})
 
     _STATE = ("position", "velocity", "heading", "speed", "_esc_timer", "_esc_target", "_turn_target")
     STATE = tuple(k.lstrip("_") for k in _STATE) + ("alive", "mode")

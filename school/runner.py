@@ -4,12 +4,13 @@
 >>> summary = run("configs/single_fish.toml", "runs/single_fish.h5")   # doctest: +SKIP
 >>> summary = run(None, "runs/single_fish.h5", resume=True)             # doctest: +SKIP
 
-One step of the loop: reset last step's one-shot commands, let the behaviour
-engine write commands, fire the script entries due, step the physics,
-collect events; at a frame's step record it; at checkpoint intervals store
-the full state. SIGINT and SIGTERM set a flag checked every step: the loop
-stops, stores a checkpoint and closes the file cleanly. A non-finite state
-closes the file (every earlier frame kept) and raises
+A run is set-up (:func:`_start`: a fresh scene and frame 0, or a resumed one
+continuing its file), the loop (:func:`_loop`: ``scene.step()`` then
+``recording.after_step(events)`` until the :class:`_Until` policy says stop)
+and the finish (:func:`_finish`: a last checkpoint, the file closed clean, a
+summary). SIGINT and SIGTERM set a flag checked every step: the loop stops,
+stores a checkpoint and closes the file cleanly. A non-finite state closes the
+file (every earlier frame kept) and raises
 :class:`~school.errors.NonFiniteStateError`.
 """
 
@@ -24,13 +25,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import h5py
-import numpy as np
-
-from .config import Scenario, Species, load_config, parse_config
+from .config import Scenario, load_config, parse_config
 from .errors import NonFiniteStateError, SchoolError
 from .io import checkpoint as ckpt
-from .io.writer import Recorder, SpeciesMeta
 from .timing import NULL_TIMER
 
 
@@ -75,24 +72,6 @@ class RunSummary:
         ev = ", ".join(f"{k} {v}" for k, v in self.events.items() if v) or "none"
         return (f"{self.stop_reason}: {self.frames} frames, t = {self.sim_time:.4g} s in {self.wall_time:.3g} s wall "
                 f"({self.fish_steps_per_s:.3g} fish·steps/s); events: {ev}; wrote {self.path}")
-
-
-def species_meta(sp: Species, group) -> SpeciesMeta:
-    """Static appearance data of one group for the run file (profile scaled, fins in L units)."""
-    from .body import FIN_NAMES
-
-    fins = [(k, getattr(sp.fins, k)) for k in FIN_NAMES if getattr(sp.fins, k) is not None]
-    n = int(group.n)
-    color = np.broadcast_to(np.asarray(sp.base_color(), np.float32), (n, 3))
-    bb = np.asarray(group.backbone)
-    return SpeciesMeta(
-        name=sp.name, n=n, points=int(bb.shape[1]), role=sp.role, body=sp.body, propulsion=sp.propulsion,
-        segments=sp.segments, length=np.asarray(group.length, np.float64), color=color,
-        profile_s=np.asarray(sp.profile.s), profile_half_width=np.asarray(sp.profile.half_width) * sp.profile.width_scale,
-        profile_depth=np.asarray(sp.profile.depth) * sp.profile.depth_scale,
-        fin_names=tuple(k for k, _ in fins), fin_position=np.array([f.position for _, f in fins]),
-        fin_area=np.array([f.area for _, f in fins]), fin_span=np.array([f.span for _, f in fins]),
-    )
 
 
 class _Stop:
@@ -180,18 +159,126 @@ def _open_resume(path: Path):
     return run, state, int(meta[1]), int(meta[2]), n_events
 
 
-def _check_frame(groups, time: float) -> None:
-    """Stop on any non-finite recorded quantity, before it reaches the file (every step)."""
-    for g in groups:
-        # a point agent's backbone is drawn from its (checked) position and heading
-        derived = getattr(g, "kind", "swimmer") == "point"
-        for what in ("position", "velocity", "heading") + (() if derived else ("backbone",)):
-            a = np.asarray(getattr(g, what))
-            if np.isfinite(a.sum()):  # one reduction; only a bad frame pays for the search
-                continue
-            ok = np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1)
-            if not ok.all():
-                raise NonFiniteStateError(g.name, int(np.flatnonzero(~ok)[0]), time, what)
+def _start(config, out, resume: bool, overrides, seed, flush_seconds: float, timer):
+    """Set-up: the scene and its recording, fresh (frame 0 written) or resumed (frames copied, state loaded)."""
+    from .scenario import build
+
+    old = None
+    if resume:
+        if out is None:
+            raise SchoolError("--resume: give the run file to continue (allowed: school run --resume RUN.h5)")
+        out = Path(out)
+        old, state, frames0, step0, events0 = _open_resume(out)
+        cfg = old.config
+    else:
+        cfg, stem = _scenario(config, overrides, seed)
+        out = Path(out) if out is not None else Path("runs") / f"{stem}.h5"
+    scene = build(cfg)
+    scene.sim.timer = timer
+    if scene.behaviour is not None:
+        scene.behaviour.timer = timer
+    if not resume:
+        scene.sim.check_finite()  # a bad initial state never reaches the file
+        recording = scene.recording(out, flush_seconds=flush_seconds)
+        recording.start()
+        recording.record_initial()
+    else:
+        try:
+            scene.load_state(state)
+        except (KeyError, ValueError) as exc:
+            old.close()
+            raise SchoolError(f"{out}: the checkpoint does not match the config ({exc})") from None
+        # the continued run is written beside the original and replaces it only once it holds every frame
+        recording = scene.recording(out.with_name(out.name + ".resume"), flush_seconds=flush_seconds)
+        try:
+            recording.recorder.copy_frames(old.f, frames0, events0)
+        finally:
+            old.close()
+        recording.recorder.f.flush()
+        os.replace(recording.path, out)
+        recording.recorder.path = out
+        recording.start()
+    recording.checkpoint()
+    return scene, recording, out
+
+
+def _scenario(config, overrides, seed) -> tuple[Scenario, str]:
+    """The validated scenario of a fresh run and the stem of its default output name."""
+    if isinstance(config, Scenario):
+        if seed is None:
+            return config, "run"
+        data = config.model_dump(mode="json", exclude_none=True)
+        data["simulation"]["seed"] = seed
+        return parse_config(data), "run"
+    if config is None:
+        raise SchoolError("run: give a config file (allowed: school run CONFIG)")
+    return load_config(config, overrides, seed), Path(config).stem
+
+
+class _Until:
+    """Loop policy: when the run stops, and why (duration, --stop-at, --max-wall, a signal)."""
+
+    def __init__(self, scene, stop_at: float | None, max_wall: float | None):
+        dt = scene.config.simulation.dt
+        self.total = scene.total_steps
+        self.stop_step = self.total if stop_at is None else min(self.total, int(math.floor(stop_at / dt + 1e-9)))
+        self.max_wall = max_wall
+        self.wall0 = _time.monotonic()
+        self.signal = _Stop()
+
+    def reason(self, sim) -> str | None:
+        """Why to stop before the next step, or None to go on."""
+        if sim.step_index >= self.total:
+            return "completed"
+        if self.signal.signal is not None:
+            return f"interrupted by {signal.Signals(self.signal.signal).name}"
+        if self.max_wall is not None and _time.monotonic() - self.wall0 > self.max_wall:
+            return f"stopped after {self.max_wall:g} s of wall time"
+        if sim.step_index >= self.stop_step:
+            return f"stopped at t = {sim.time:g} s"
+        return None
+
+
+def _loop(scene, recording, until: _Until, bar: _Progress) -> tuple[str, bool]:
+    """Step and record until the policy says stop. Returns (reason, whether the state is mid-step)."""
+    sim = scene.sim
+    steps0 = sim.step_index
+    try:
+        with _signals(until.signal), sim.timer("other"):  # what the marked phases inside leave: the loop itself
+            while (reason := until.reason(sim)) is None:
+                recording.after_step(scene.step())
+                bar.update(sim.time, sim.step_index - steps0)
+    except NonFiniteStateError as exc:
+        bar.close()
+        recording.close(f"stopped: {exc}")
+        raise
+    except KeyboardInterrupt:  # a second Ctrl-C, mid-step: keep the last good checkpoint
+        return "interrupted twice (resumes from the last checkpoint)", True
+    except BaseException:
+        bar.close()
+        recording.close("crashed")
+        raise
+    return reason, False
+
+
+def _finish(scene, recording, reason: str, half_step: bool, wall0: float, steps0: int) -> RunSummary:
+    """Checkpoint an unfinished run, close the file clean and summarise what it holds."""
+    from .io.reader import open_run
+
+    sim = scene.sim
+    if reason != "completed" and not half_step:
+        recording.checkpoint()
+    recording.close(reason)
+    wall = _time.monotonic() - wall0
+    out = recording.path
+    with open_run(out, check=False) as r:  # just written and closed by us
+        counts = r.event_counts()
+        frames = r.n_frames
+    n_fish = sum(int(g.n) for g in scene.groups)
+    return RunSummary(path=out, frames=frames, steps=sim.step_index, sim_time=sim.time, wall_time=wall,
+                      fish_steps_per_s=(sim.step_index - steps0) * n_fish / max(wall, 1e-9), events=counts,
+                      stop_reason=reason, completed=reason == "completed",
+                      interrupted=reason.startswith("interrupted"))
 
 
 def run(config: Scenario | str | Path | None, out: str | Path | None = None, resume: bool = False,
@@ -235,167 +322,21 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
         Bad config or file. ``NonFiniteStateError`` (a SchoolError) after
         closing the file when a fish's state becomes non-finite.
     """
-    from .scenario import build
-
     if not 0 < flush_seconds <= 1.0:
         raise SchoolError(f"--flush: {flush_seconds:g} s (allowed: 0 < flush <= 1 s, so a killed run loses at most "
                           "one second of frames)")
-    old = None
-    if resume:
-        if out is None:
-            raise SchoolError("--resume: give the run file to continue (allowed: school run --resume RUN.h5)")
-        out = Path(out)
-        old, state, frames0, step0, events0 = _open_resume(out)
-        cfg = old.config
-    else:
-        if isinstance(config, Scenario):
-            cfg = config
-            stem = "run"
-        elif config is None:
-            raise SchoolError("run: give a config file (allowed: school run CONFIG)")
-        else:
-            cfg = load_config(config, overrides, seed)
-            stem = Path(config).stem
-        if seed is not None and isinstance(config, Scenario):
-            data = cfg.model_dump(mode="json", exclude_none=True)
-            data["simulation"]["seed"] = seed
-            cfg = parse_config(data)
-        out = Path(out) if out is not None else Path("runs") / f"{stem}.h5"
-
-    scene = build(cfg)
-    tm = NULL_TIMER if timer is None else timer
-    scene.sim.timer = tm
-    if scene.behaviour is not None:
-        scene.behaviour.timer = tm
-    if resume:
-        try:
-            scene.load_state(state)
-        except (KeyError, ValueError) as exc:
-            old.close()
-            raise SchoolError(f"{out}: the checkpoint does not match the config ({exc})") from None
-    sim, groups = scene.sim, scene.groups
-    metas = [species_meta(sp, g) for sp, g in zip(scene.species, groups)]
-    from .simulation import EVENT_NAMES
-
-    target = out.with_name(out.name + ".resume") if resume else out
-    rec = Recorder(target, cfg.to_toml(), cfg.simulation.seed, cfg.simulation.dt, metas, scene.state_dict(),
-                   observables=scene.observables(), event_names=EVENT_NAMES, flush_seconds=flush_seconds,
-                   compression=cfg.simulation.compression)
-    if resume:
-        try:
-            rec.copy_frames(old.f, frames0, events0)
-        finally:
-            old.close()
-        rec.f.flush()
-        os.replace(target, out)
-        rec.path = out
-    rec.start()
-    if not resume:
-        _check_frame(groups, 0.0)
-        rec.record(0, 0.0, groups)
-    rec.checkpoint(scene.state_dict(), sim.step_index)
-
-    total = scene.total_steps
     if stop_at is not None and not stop_at >= 0:
         raise SchoolError(f"--stop-at: {stop_at} is not a time (allowed: >= 0 s)")
-    stop_step = total if stop_at is None else min(total, int(math.floor(stop_at / cfg.simulation.dt + 1e-9)))
-    k_next = rec.n_frames
-    next_frame_step = scene.frame_step(k_next)
-    ck_every = max(1, int(round(cfg.simulation.checkpoint_interval / cfg.simulation.dt)))
-    next_ck = sim.step_index + ck_every
-    n_fish = sum(int(g.n) for g in groups)
-    stop = _Stop()
-    bar = _Progress(progress, total * cfg.simulation.dt, sim.time, n_fish)
-    wall0 = _time.monotonic()
+    scene, recording, out = _start(config, out, resume, overrides, seed, flush_seconds,
+                                   NULL_TIMER if timer is None else timer)
+    sim = scene.sim
+    until = _Until(scene, stop_at, max_wall)
     steps0 = sim.step_index
-    reason = "completed"
-    half_step = interrupted = False
-    try:
-        with _signals(stop), tm("other"):  # what the marked phases inside leave: the loop itself
-            while sim.step_index < total:
-                if stop.signal is not None:
-                    reason = f"interrupted by {signal.Signals(stop.signal).name}"
-                    interrupted = True
-                    break
-                if max_wall is not None and _time.monotonic() - wall0 > max_wall:
-                    reason = f"stopped after {max_wall:g} s of wall time"
-                    break
-                if sim.step_index >= stop_step:
-                    reason = f"stopped at t = {sim.time:g} s"
-                    break
-                t0 = sim.time
-                bev = scene.pre_step()
-                sim.step()
-                with tm("checks"):
-                    _check_frame(groups, sim.time)  # the body checks its pose; this also covers backbones
-                for gi, g in enumerate(groups):
-                    ek = g.event_kind
-                    if ek.max() >= 0:
-                        idx = np.flatnonzero(ek >= 0)
-                        rec.add_events(t0, gi, idx, ek[idx], g.event_value[idx])
-                if bev is not None:
-                    _behaviour_events(rec, bev, groups, t0)
-                if sim.step_index == next_frame_step:
-                    with tm("recording"):
-                        rec.record(sim.step_index, sim.time, groups)
-                        k_next += 1
-                        next_frame_step = scene.frame_step(k_next)
-                        if sim.step_index >= next_ck:
-                            rec.checkpoint(scene.state_dict(), sim.step_index)
-                            next_ck = sim.step_index + ck_every
-                else:
-                    with tm("recording"):
-                        rec.tick()
-                bar.update(sim.time, sim.step_index - steps0)
-    except NonFiniteStateError as exc:
-        bar.close()
-        rec.close(f"stopped: {exc}")
-        raise
-    except KeyboardInterrupt:  # a second Ctrl-C, mid-step: keep the last good checkpoint
-        reason = "interrupted twice (resumes from the last checkpoint)"
-        half_step = interrupted = True
-    except BaseException:
-        bar.close()
-        rec.close("crashed")
-        raise
+    bar = _Progress(progress, scene.total_steps * sim.dt, sim.time, sum(int(g.n) for g in scene.groups))
+    reason, half_step = _loop(scene, recording, until, bar)
     bar.update(sim.time, sim.step_index - steps0, force=True)
     bar.close()
-    if reason != "completed" and not half_step:
-        rec.checkpoint(scene.state_dict(), sim.step_index)
-    rec.close(reason)
-    wall = _time.monotonic() - wall0
-    from .io.reader import open_run
-
-    with open_run(out, check=False) as r:  # just written and closed by us
-        counts = r.event_counts()
-        frames = r.n_frames
-    return RunSummary(path=out, frames=frames, steps=sim.step_index, sim_time=sim.time, wall_time=wall,
-                      fish_steps_per_s=(sim.step_index - steps0) * n_fish / max(wall, 1e-9), events=counts,
-                      stop_reason=reason, completed=reason == "completed", interrupted=interrupted)
+    return _finish(scene, recording, reason, half_step, until.wall0, steps0)
 
 
-def _behaviour_events(rec: Recorder, events, groups, t0: float) -> None:
-    """Record the behaviour engine's events: an object or dict of equal-length arrays
-    ``time``, ``species`` (group index), ``fish``, ``kind`` (code of EVENT_NAMES), ``value``."""
-    if events is None or (isinstance(events, (list, tuple)) and not events):
-        return
-    get = events.get if isinstance(events, dict) else (lambda k, d=None: getattr(events, k, d))
-    fish = np.atleast_1d(np.asarray(get("fish", ()), np.int64))
-    if fish.size == 0:
-        return
-    n = fish.shape[0]
-    kind = np.broadcast_to(np.asarray(get("kind"), np.int64), (n,))
-    # turn and rapid-start events come from the bodies (when the manoeuvre starts), not from the request
-    from .simulation import EVENT_NAMES
-
-    keep = ~np.isin(kind, [EVENT_NAMES.index(k) for k in _BODY_EVENTS])
-    if not keep.any():
-        return
-    col = lambda v: np.broadcast_to(np.asarray(v), (n,))[keep]  # noqa: E731
-    rec.add_events(col(get("time", t0)), col(get("species")), fish[keep], kind[keep], col(get("value", 0.0)))
-
-
-_BODY_EVENTS = ("turn_start", "rapid_start")  # written by the controllers
-
-
-__all__ = ["run", "RunSummary", "species_meta"]
+__all__ = ["run", "RunSummary"]

@@ -268,6 +268,44 @@ class ScriptEngine:
 
 
 @dataclass
+class StepEvents:
+    """The events that began in one step, one entry each; shapes (E,).
+
+    ``time`` s (the step's start), ``species`` group index, ``fish`` index in its group,
+    ``kind`` code of :data:`school.vocabulary.EVENT_NAMES`, ``value`` (turn or escape yaw
+    rad, or the capturing predator's index).
+    """
+
+    time: np.ndarray
+    species: np.ndarray
+    fish: np.ndarray
+    kind: np.ndarray
+    value: np.ndarray
+
+    def __len__(self) -> int:
+        return self.fish.shape[0]
+
+    @classmethod
+    def collect(cls, t0: float, groups, behaviour=()) -> "StepEvents":
+        """The bodies' manoeuvres (``event_kind`` of every group), then the behaviour engine's events."""
+        parts = []
+        for gi, g in enumerate(groups):
+            ek = g.event_kind
+            if ek.max(initial=-1) >= 0:  # one reduction a group; only a step with events allocates
+                idx = np.flatnonzero(ek >= 0)
+                parts.append((np.full(idx.size, t0), np.full(idx.size, gi, np.int32), idx.astype(np.int32),
+                              ek[idx], g.event_value[idx]))
+        if len(behaviour):
+            parts.append((behaviour.time, behaviour.species, behaviour.fish, behaviour.kind, behaviour.value))
+        if not parts:
+            return _NO_EVENTS
+        return cls(*(np.concatenate([p[c] for p in parts]) for c in range(5)))
+
+
+_NO_EVENTS = StepEvents(np.zeros(0), np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0, np.int8), np.zeros(0))
+
+
+@dataclass
 class Scene:
     """A built scenario: the simulation, its groups and the engines that drive them.
 
@@ -313,32 +351,47 @@ class Scene:
             k -= 1
         return k + 1
 
-    def pre_step(self) -> list:
-        """Commands for the coming step: one-shot reset, behaviour, script. Returns behaviour events."""
+    def step(self, steer=None) -> StepEvents:
+        """One step of the scene: commands, physics and checks; returns the events that began in it.
+
+        In order: last step's one-shot commands return to steady; the behaviour engine writes
+        commands (at ``behaviour.rate``); the script entries due fire; ``steer()``, if given,
+        writes last (the driving mode's fish); every group steps and is checked
+        (:meth:`school.simulation.Simulation.step`). Events are stamped with the time at the
+        start of the step: a manoeuvre begun in the step from t to t + dt has time t.
+
+        Raises
+        ------
+        NonFiniteStateError
+            When a recorded quantity of a fish becomes NaN or inf.
+        """
+        sim = self.sim
+        t0 = sim.time
         self.script.reset_oneshots()
-        events = []
-        if self.behaviour is not None:
-            out = self.behaviour.step(self.groups, self.sim.time, self.rng)  # updates at behaviour.rate
-            if len(out):
-                events = out.as_dict()
-        self.script.fire(self.sim.step_index)
-        return events
+        behaviour = self.behaviour.step(self.groups, t0, self.rng) if self.behaviour is not None else ()
+        self.script.fire(sim.step_index)
+        if steer is not None:
+            steer()
+        sim.step()
+        return StepEvents.collect(t0, self.groups, behaviour)
+
+    def recording(self, path, *, flush_seconds: float = 0.5, checkpoints: bool = True, metas=None):
+        """A :class:`school.recording.Recording` of this scene into the run file ``path`` (created)."""
+        from .recording import Recording
+
+        return Recording(self, path, flush_seconds=flush_seconds, checkpoints=checkpoints, metas=metas)
 
     def observables(self) -> dict:
         """Per-frame observables of every group: name → ``f(group) -> float``, the recorder's hook.
 
-        The mean speed of the live fish (m/s) always; the behaviour layer's school measures
-        (``behaviours.observables.recorders``) when that module provides them.
+        The mean speed of the live fish (m/s) and the behaviour layer's school measures
+        (``behaviours.observables.recorders``).
         """
+        from behaviours.observables import recorders
+
         from .io.writer import mean_speed
 
-        out = {"speed": mean_speed}
-        try:
-            from behaviours.observables import recorders
-        except ImportError:
-            return out
-        out.update(recorders())
-        return out
+        return {"speed": mean_speed, **recorders()}
 
     # -- checkpoint ------------------------------------------------------
     def state_dict(self) -> dict[str, np.ndarray]:
@@ -420,21 +473,13 @@ def _add_points(sim, sp: Species, pos, yaw, pitch, speed, lengths, config: Scena
         raise SchoolError(f"species {sp.name!r}: point agents need a cruising speed "
                           f"(allowed: species.speed > 0 m/s, or species.initial.speed > 0)")
     heading = np.stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)], axis=1)
-    g = PointGroup(sp.name, sp.count, length=lengths, speed=cruise, role=sp.role, position=pos, heading=heading,
-                   segments=sp.segments, max_pitch=sp.climb.max_pitch, **kw)
-    g.index = len(sim.groups)
-    sim.groups.append(g)  # Simulation.step steps and checks every group it holds
-    return g
+    return sim.add(PointGroup(sp.name, sp.count, length=lengths, speed=cruise, role=sp.role, position=pos,
+                              heading=heading, segments=sp.segments, max_pitch=sp.climb.max_pitch, **kw))
 
 
 def _make_behaviour(config: Scenario, groups, rng):
-    try:
-        from behaviours.engine import Behaviour
-    except ImportError:
-        raise SchoolError(
-            f"behaviour.model: {config.behaviour.model!r} needs behaviours.engine, which is not installed yet "
-            "(allowed: none)"
-        ) from None
+    from behaviours.engine import Behaviour
+
     return Behaviour(config.behaviour, groups=groups, species=config.species, world=config.world, rng=rng)
 
 

@@ -9,7 +9,7 @@ Example
 -------
 >>> from school import Body, Simulation
 >>> sim = Simulation(dt=0.002)
->>> g = sim.add_group("mackerel", Body(), 1)
+>>> g = sim.add_group("mackerel", Body(), 1)   # or sim.add(group) for any FishGroup
 >>> g.commands.frequency[:] = 5.0
 >>> for _ in range(1000):
 ...     sim.step()
@@ -24,14 +24,14 @@ import numpy as np
 
 from . import body as bodymod
 from . import controllers as ctlmod
-from .commands import MODE_NAMES, Commands
+from .commands import Commands
 from .dynamics import advance
 from .envelopes import envelope
-from .errors import NonFiniteStateError, UnstableSettingError
+from .errors import UnstableSettingError
+from .group import SWIMMER, FishGroup, check_finite
 from .species import Body
 from .timing import NULL_TIMER
 
-EVENT_NAMES = ("turn_start", "rapid_start", "capture")
 # Groups smaller than this step on one thread: waking the thread pool costs more
 # than it saves (measured 0.07 vs 7.6 ms a step for 64 fish on a busy 2-core box).
 PARALLEL_MIN = 1024
@@ -121,10 +121,13 @@ class Group:
     STATE = ("position", "velocity", "heading", "yaw", "pitch", "backbone", "theta", "alive", "length", "amplitude_scale",
              "shape", "shape_rate", "momentum", "spin", "q", "ctl")
 
-    def __init__(self, sim: "Simulation", index: int, name: str, body: Body, count: int, position, yaw, pitch,
-                 speed, length, phase, role: str):
-        self.sim, self.index, self.name, self.body, self.role = sim, index, name, body, role
-        self.kind = "swimmer"
+    kind = SWIMMER
+
+    def __init__(self, name: str, body: Body, count: int, position=None, yaw=None, pitch=None, speed=None,
+                 length=None, phase=None, role: str = "prey"):
+        self.name, self.body, self.role = name, body, role
+        self.sim: "Simulation | None" = None  # set by Simulation.add, with index
+        self.index = -1
         self.k = _kernel_data(body)
         N, n = int(count), body.segments
         self.n = N
@@ -159,7 +162,7 @@ class Group:
     # -- state -------------------------------------------------------------
     @property
     def mode(self) -> np.ndarray:
-        """Current swim mode per fish, int8 codes of :data:`school.commands.MODE_NAMES`."""
+        """Current swim mode per fish, int8 codes of :data:`school.vocabulary.MODE_NAMES`."""
         return self.ctl[:, ctlmod.MODE].astype(np.int8)
 
     @property
@@ -229,12 +232,9 @@ class Group:
                     t.fin_seg, t.fin_frac, t.fin_area, t.fin_planar, k.hydro, dt)
 
     def check_finite(self, time: float) -> None:
-        # one reduction per step: a NaN or inf anywhere makes the sum non-finite
-        if np.isfinite(self.position.sum() + self.q.sum()):
-            return
-        bad = ~(np.isfinite(self.position).all(axis=1) & np.isfinite(self.q).all(axis=1))
-        if bad.any():
-            raise NonFiniteStateError(self.name, int(np.flatnonzero(bad)[0]), time)
+        # what the recorder writes; the backbone also covers the pose and the shape
+        check_finite(self.name, time, {"position": self.position, "velocity": self.velocity,
+                                       "heading": self.heading, "backbone": self.backbone})
 
 
 class Simulation:
@@ -269,9 +269,23 @@ class Simulation:
                     f"simulation.dt: {self.dt:g} s is too large for species {name!r} at length {L:g} m "
                     f"(allowed: dt <= {limit:.4g} s)"
                 )
-        g = Group(self, len(self.groups), name, body, count, position, yaw, pitch, speed, length, phase, role)
-        self.groups.append(g)
-        return g
+        return self.add(Group(name, body, count, position, yaw, pitch, speed, length, phase, role))
+
+    def add(self, group: FishGroup) -> FishGroup:
+        """Add a group of any kind (:class:`~school.group.FishGroup`); it is stepped and checked with the others.
+
+        Sets ``group.index`` (and ``group.sim`` for swimmers). :meth:`add_group` also checks the step
+        against the body; a group added here directly is not checked (``scripts/stability.py`` measures that).
+        """
+        if not isinstance(group, FishGroup):
+            raise TypeError(f"Simulation.add: {type(group).__name__} is not a FishGroup (school.group)")
+        if any(g.name == group.name for g in self.groups):
+            raise ValueError(f"Simulation.add: a group named {group.name!r} exists already")
+        group.index = len(self.groups)
+        if group.kind == SWIMMER:
+            group.sim = self
+        self.groups.append(group)
+        return group
 
     def group(self, name: str):
         for g in self.groups:
@@ -280,14 +294,25 @@ class Simulation:
         raise KeyError(name)
 
     def step(self) -> None:
-        """Advance every group by one dt."""
+        """Advance every group by one dt, then check that every recorded quantity is finite.
+
+        Raises
+        ------
+        NonFiniteStateError
+            Naming the species, fish, quantity and time.
+        """
         for g in self.groups:  # a loop over species, not fish
-            if g.kind == "point":  # swimmers mark their own phases
+            if g.kind == SWIMMER:  # swimmers mark their own phases
+                g.step(self.dt)
+            else:
                 with self.timer("points"):
                     g.step(self.dt)
-            else:
-                g.step(self.dt)
         self.step_index += 1
+        with self.timer("checks"):
+            self.check_finite()
+
+    def check_finite(self) -> None:
+        """Raise :class:`~school.errors.NonFiniteStateError` if a recorded quantity of any fish is NaN or inf."""
         for g in self.groups:
             g.check_finite(self.time)
 
@@ -304,4 +329,4 @@ class Simulation:
             g.load_state({k: d[f"{g.name}/{k}"] for k in g.STATE})
 
 
-__all__ = ["Simulation", "Group", "EVENT_NAMES", "MODE_NAMES", "max_dt"]
+__all__ = ["Simulation", "Group", "max_dt"]

@@ -31,7 +31,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 
 def main(argv=None) -> int:
@@ -45,11 +44,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from school.config import parse_config
-    from school.runner import species_meta
     from school.scenario import build
-    from school.simulation import EVENT_NAMES, max_dt
+    from school.simulation import max_dt
     from school.species import Body
-    from school.io.writer import Recorder
+    from school.timing import PhaseTimer
 
     body = Body(segments=args.segments)
     limit = min(max_dt(body, 0.3 * 0.9), max_dt(body, 0.3 * 1.1))
@@ -67,39 +65,25 @@ def main(argv=None) -> int:
     n_steps = int(round(frames * spf))
 
     scene = build(cfg)
-    sim, groups = scene.sim, scene.groups
+    sim = scene.sim
     for _ in range(20):  # compile and settle
-        scene.pre_step()
-        sim.step()
+        scene.step()
     state = scene.state_dict()
 
-    def loop(rec=None):
+    def loop(recording=None):
+        """n_steps of the run loop (scene.step, then recording.after_step); the recorder's own time."""
         scene.load_state(state)
-        s0 = sim.step_index
-        rec_time = 0.0
-        k = 1
-        next_frame = s0 + scene.frame_step(k)
+        sim.timer = PhaseTimer()  # times the "recording" phase of after_step
         t0 = time.perf_counter()
         c0 = time.process_time()
         for _ in range(n_steps):
-            scene.pre_step()
-            sim.step()
-            if rec is not None:
-                a = time.perf_counter()
-                ek = groups[0].event_kind
-                if ek.max() >= 0:
-                    idx = np.flatnonzero(ek >= 0)
-                    rec.add_events(sim.time, 0, idx, ek[idx], groups[0].event_value[idx])
-                if sim.step_index == next_frame:
-                    rec.record(sim.step_index, sim.time, groups)
-                    k += 1
-                    next_frame = s0 + scene.frame_step(k)
-                else:
-                    rec.tick()
-                rec_time += time.perf_counter() - a
-        if rec is not None:
-            rec.flush()  # the worker thread's pending gzip counts too
-        return time.perf_counter() - t0, rec_time, time.process_time() - c0
+            ev = scene.step()
+            if recording is not None:
+                recording.after_step(ev)
+        if recording is not None:
+            with sim.timer("recording"):
+                recording.recorder.flush()  # the worker thread's pending gzip counts too
+        return time.perf_counter() - t0, sim.timer.seconds.get("recording", 0.0), time.process_time() - c0
 
     results = {"plain": [], "recorded": [], "recorder_only": [], "cpu_plain": [], "cpu_recorded": []}
     with tempfile.TemporaryDirectory() as tmp:
@@ -108,16 +92,16 @@ def main(argv=None) -> int:
             results["plain"].append(wall)
             results["cpu_plain"].append(cpu)
             path = Path(tmp) / f"bench{rep}.h5"
-            rec = Recorder(path, cfg.to_toml(), 1, dt, [species_meta(cfg.species[0], groups[0])], state,
-                           observables=scene.observables(), event_names=EVENT_NAMES, flush_seconds=0.5)
-            rec.start()
-            rec.record(sim.step_index, sim.time, groups)
-            wall, rt, cpu = loop(rec)
+            scene.load_state(state)
+            recording = scene.recording(path, flush_seconds=0.5, checkpoints=False)  # one timed apart below
+            recording.start()
+            recording.record_initial()
+            wall, rt, cpu = loop(recording)
             results["cpu_recorded"].append(cpu)
             c0 = time.perf_counter()
-            rec.checkpoint(scene.state_dict(), sim.step_index)
+            recording.checkpoint()
             ck = time.perf_counter() - c0
-            rec.close("bench")
+            recording.close("bench")
             size = path.stat().st_size
             results["recorded"].append(wall)
             results["recorder_only"].append(rt)

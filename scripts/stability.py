@@ -25,8 +25,7 @@ from school.species import Body
 
 def _unchecked(dt: float, body: Body, length: float):
     sim = sim_mod.Simulation(dt=dt)
-    g = sim_mod.Group(sim, 0, "probe", body, 1, None, None, None, None, length, None, "prey")
-    sim.groups.append(g)  # bypass add_group's dt check: that is what we measure
+    g = sim.add(sim_mod.Group("probe", body, 1, length=length))  # add_group would refuse the dt we measure
     return sim, g
 
 

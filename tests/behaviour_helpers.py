@@ -48,17 +48,9 @@ def run_scene(scene, duration: float, every: float = 0.1, watch=None):
 
     sample()
     for i in range(n):
-        t0 = sim.time
-        ev = scene.pre_step()
-        sim.step()
-        for gi, g in enumerate(scene.groups):
-            idx = np.flatnonzero(g.event_kind >= 0)
-            if idx.size:
-                out["events"].append((np.full(idx.size, t0), np.full(idx.size, gi), idx,
-                                      g.event_kind[idx].astype(int), g.event_value[idx].copy()))
+        ev = scene.step()
         if len(ev):
-            out["events"].append((np.broadcast_to(ev["time"], ev["fish"].shape), ev["species"], ev["fish"],
-                                  ev["kind"].astype(int), ev["value"]))
+            out["events"].append((ev.time, ev.species, ev.fish, ev.kind.astype(int), ev.value.copy()))
         if (i + 1) % k == 0:
             sample()
     out["time"] = np.array(out["time"])

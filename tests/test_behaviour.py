@@ -139,9 +139,8 @@ def test_per_species_parameters_and_rate():
     updates = 0
     for _ in range(100):  # 1 s at dt = 0.01
         before = b._next
-        scene.pre_step()
+        scene.step()
         updates += b._next != before
-        scene.sim.step()
     assert updates == 5
 
 

@@ -31,6 +31,6 @@ def run(args) -> int:
     with Driver(args.config, species=args.species, fish=args.fish, record=args.output, overrides=args.overrides,
                 camera=args.camera, size=args.size) as d:
         d.show()
-        if d.recorder is not None:
-            print(f"recording {d.recorder.path}: t = {d.time:.4g} s")
+        if d.recording is not None:
+            print(f"recording {d.recording.path}: t = {d.time:.4g} s")
     return 0

@@ -24,10 +24,10 @@ import numpy as np
 from ..commands import MODE_NAMES, RAPID_START, STEADY, TURN
 from ..config import load_config, parse_config
 from ..errors import SchoolError
-from ..io.writer import Recorder
-from ..runner import _behaviour_events, species_meta
+from ..group import SWIMMER
+from ..recording import species_meta
 from ..scenario import build
-from ..simulation import EVENT_NAMES
+from ..vocabulary import EVENT_NAMES
 from ..viz.camera import CAMERA_MODES, CameraStyle
 from ..viz.controls import Controls
 from ..viz.scene import Look, Scene
@@ -89,7 +89,7 @@ class Driver(Controls):
     events : list of (time s, kind name)
         Manoeuvres the driven fish started.
     scene : school.viz.Scene
-    recorder : Recorder or None
+    recording : school.recording.Recording or None
     """
 
     def __init__(self, config=None, *, species: str | None = None, fish: int = 0, record=None,
@@ -108,7 +108,7 @@ class Driver(Controls):
         self._threads = kernel_threads(sum(int(g.n) for g in self.world.groups))
         self.sim = self.world.sim
         groups = self.world.groups
-        swimmers = [g for g in groups if getattr(g, "kind", "") == "swimmer"]
+        swimmers = [g for g in groups if g.kind == SWIMMER]
         if species is None:
             if not swimmers:
                 raise SchoolError(f"{where}: species: no swimmer to drive (allowed: a species with body = "
@@ -165,15 +165,11 @@ class Driver(Controls):
         self._hud = p.add_text("", position="upper_left", font_size=10, color="white", name="hud")
         self._help = p.add_text(HELP, position="lower_left", font_size=9, color="white", name="help")
 
-        self.recorder = None
+        self.recording = None
         if record is not None:
-            self.recorder = Recorder(Path(record), cfg.to_toml(), cfg.simulation.seed, cfg.simulation.dt, metas,
-                                     self.world.state_dict(), observables=self.world.observables(),
-                                     event_names=EVENT_NAMES)
-            self.recorder.start()
-            self.recorder.record(0, 0.0, groups)
-        self._frames = 1
-        self._next_frame_step = self.world.frame_step(1)
+            self.recording = self.world.recording(Path(record), checkpoints=False, metas=metas)
+            self.recording.start()
+            self.recording.record_initial()
         self._redraw(0.0)
 
     # -- the driven fish ---------------------------------------------------
@@ -316,31 +312,14 @@ class Driver(Controls):
 
     def step(self, n: int = 1) -> None:
         """Advance the simulation ``n`` physics steps, recording frames and events."""
-        groups = self.world.groups
-        rec = self.recorder
+        gi = self.group.index
         for _ in range(int(n)):
-            bev = self.world.pre_step()
-            self._steer()
-            t0 = self.sim.time
-            self.sim.step()
-            kind = int(self.group.event_kind[self.fish])
-            if kind >= 0:
-                self.events.append((t0, EVENT_NAMES[kind]))
-            if rec is not None:
-                for gi, g in enumerate(groups):
-                    ek = g.event_kind
-                    if ek.max() >= 0:
-                        idx = np.flatnonzero(ek >= 0)
-                        rec.add_events(t0, gi, idx, ek[idx], g.event_value[idx])
-                if bev:
-                    _behaviour_events(rec, bev, groups, t0)
-            if self.sim.step_index == self._next_frame_step:
-                if rec is not None:
-                    rec.record(self.sim.step_index, self.sim.time, groups)
-                self._frames += 1
-                self._next_frame_step = self.world.frame_step(self._frames)
-            elif rec is not None:
-                rec.tick()
+            ev = self.world.step(steer=self._steer)
+            if len(ev):
+                mine = (ev.species == gi) & (ev.fish == self.fish)
+                self.events.extend((float(t), EVENT_NAMES[k]) for t, k in zip(ev.time[mine], ev.kind[mine]))
+            if self.recording is not None:
+                self.recording.after_step(ev)
 
     def advance(self, seconds: float) -> None:
         """Simulate ``seconds`` of time, then redraw (a scripted stretch of driving)."""
@@ -384,7 +363,7 @@ class Driver(Controls):
             return
         g, k = self.group, self.fish
         mode = MODE_NAMES[int(g.mode[k])]
-        rec = f"   recording {self.recorder.path}" if self.recorder is not None else ""
+        rec = f"   recording {self.recording.path}" if self.recording is not None else ""
         self._hud.SetText(
             UPPER_LEFT,
             f"t {self.time:7.2f} s   {g.name} {k}: {float(g.surge[k]) / self.length:4.2f} BL/s "
@@ -417,9 +396,9 @@ class Driver(Controls):
 
     def close(self, reason: str | None = None) -> None:
         """Close the window and the run file (marked closed cleanly with ``reason``)."""
-        if self.recorder is not None:
-            self.recorder.close(reason or f"drive session ended at t = {self.time:.6g} s")
-            self.recorder = None
+        if self.recording is not None:
+            self.recording.close(reason or f"drive session ended at t = {self.time:.6g} s")
+            self.recording = None
         if self.scene is not None:
             self.scene.close()
             self.scene = None

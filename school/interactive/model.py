@@ -29,7 +29,7 @@ from .. import controllers as ctlmod
 from ..commands import RAPID_START, STEADY, TURN
 from ..config import Species, load_config, parse_config, read_toml
 from ..errors import SchoolError
-from ..runner import species_meta
+from ..recording import species_meta
 from ..simulation import Simulation, max_dt
 from ..species import PROPULSION_MODES, Body
 from ..viz.camera import CameraStyle

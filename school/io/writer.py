@@ -32,10 +32,9 @@ import h5py
 import numpy as np
 
 from .. import __version__
-from ..commands import MODE_NAMES
+from ..vocabulary import EVENT_NAMES, MODE_NAMES
 from . import checkpoint as ckpt
 
-EVENT_NAMES_DEFAULT = ("turn_start", "rapid_start", "capture")
 ELEMENTS = ("position", "velocity", "heading", "backbone", "mode", "alive")
 UNITS = {"position": "m", "velocity": "m s-1", "heading": "", "backbone": "m", "speed": "m s-1"}
 STATUS_TEXT = 256
@@ -292,8 +291,6 @@ class Recorder:
     observables : mapping of str to callable, optional
         Per-frame, per-species observables: name → ``f(group) -> float``.
         Default: ``speed``, the mean speed (m/s) of the live fish.
-    event_names : sequence of str
-        Names of the event kinds, in code order.
     flush_seconds : float
         Longest wall time between flushes, s.
     compression : int
@@ -303,7 +300,7 @@ class Recorder:
 
     def __init__(self, path, config_text: str, seed: int, dt: float, species: list[SpeciesMeta],
                  checkpoint_template: dict[str, np.ndarray], observables: dict[str, Any] | None = None,
-                 event_names: Sequence[str] = EVENT_NAMES_DEFAULT, flush_seconds: float = 0.5,
+                 flush_seconds: float = 0.5,
                  compression: int = 1, author: str = "school user"):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -401,7 +398,7 @@ class Recorder:
                             ("value", np.float64)):
             self._ev[name] = ev.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(1024,),
                                                **comp)
-        self._ev["kind"].attrs["names"] = _names(event_names)
+        self._ev["kind"].attrs["names"] = _names(EVENT_NAMES)
         self._ev["time"].attrs["unit"] = _s("s")
 
         p = f.create_group("parameters")

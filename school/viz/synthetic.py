@@ -94,7 +94,7 @@ def write_synthetic_run(path, n_fish: int = 50, frames: int = 10, frame_rate: fl
 
     from ..config import parse_config
     from ..io.writer import Recorder
-    from ..runner import species_meta
+    from ..recording import species_meta
 
     rng = np.random.default_rng(seed)
     cfg = _config(n_fish, predators, obstacles, max(frames - 1, 1) / frame_rate, frame_rate, seed, segments, bounds)

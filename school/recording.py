@@ -1,7 +1,7 @@
-"""Recording a scene: its run file, frames at the frame rate, the step's events and checkpoints.
+"""Recording a stage: its run file, frames at the frame rate, the step's events and checkpoints.
 
-One :class:`Recording` per run file, built by :meth:`school.scenario.Scene.recording`.
-After each :meth:`~school.scenario.Scene.step` the caller hands it that step's
+One :class:`Recording` per run file, built by :meth:`school.scenario.Stage.recording`.
+After each :meth:`~school.scenario.Stage.step` the caller hands it that step's
 events; it appends a frame when the step is a frame's step (and then a
 checkpoint when one is due), and otherwise lets the writer flush on its
 wall-clock schedule. ``school run``, ``school drive -o`` and the benchmarks all
@@ -41,11 +41,11 @@ def species_meta(sp, group) -> SpeciesMeta:
 
 
 class Recording:
-    """A scene being written to a run file.
+    """A stage being written to a run file.
 
     Parameters
     ----------
-    scene : school.scenario.Scene
+    stage : school.scenario.Stage
     path : str or Path
     flush_seconds : float
         Longest wall time between flushes, s.
@@ -60,16 +60,16 @@ class Recording:
     recorder : school.io.writer.Recorder
     """
 
-    def __init__(self, scene, path, *, flush_seconds: float = 0.5, checkpoints: bool = True, metas=None):
-        cfg = scene.config
-        self.scene = scene
-        metas = metas if metas is not None else [species_meta(sp, g) for sp, g in zip(scene.species, scene.groups)]
+    def __init__(self, stage, path, *, flush_seconds: float = 0.5, checkpoints: bool = True, metas=None):
+        cfg = stage.config
+        self.stage = stage
+        metas = metas if metas is not None else [species_meta(sp, g) for sp, g in zip(stage.species, stage.groups)]
         self.recorder = Recorder(Path(path), cfg.to_toml(), cfg.simulation.seed, cfg.simulation.dt, metas,
-                                 scene.state_dict(), observables=scene.observables(), flush_seconds=flush_seconds,
+                                 stage.state_dict(), observables=stage.observables(), flush_seconds=flush_seconds,
                                  compression=cfg.simulation.compression)
         self.checkpoints = checkpoints
         self._ck_every = max(1, int(round(cfg.simulation.checkpoint_interval / cfg.simulation.dt)))
-        self._next_frame = scene.frame_step(0)
+        self._next_frame = stage.frame_step(0)
         self._next_ck = 0
 
     @property
@@ -83,31 +83,31 @@ class Recording:
     def start(self) -> None:
         """Open the file to readers (SWMR); the frame schedule continues from the frames already in it."""
         self.recorder.start()
-        self._next_frame = self.scene.frame_step(self.recorder.n_frames)
+        self._next_frame = self.stage.frame_step(self.recorder.n_frames)
 
     def record_initial(self) -> None:
         """Frame 0, the state before the first step."""
-        self.recorder.record(self.scene.sim.step_index, self.scene.sim.time, self.scene.groups)
-        self._next_frame = self.scene.frame_step(self.recorder.n_frames)
+        self.recorder.record(self.stage.sim.step_index, self.stage.sim.time, self.stage.groups)
+        self._next_frame = self.stage.frame_step(self.recorder.n_frames)
 
     def after_step(self, events) -> None:
         """Queue a step's events; write a frame if this step is one (and a checkpoint if due)."""
-        sim, rec = self.scene.sim, self.recorder
+        sim, rec = self.stage.sim, self.recorder
         with sim.timer("recording"):
             if len(events):
                 rec.add_events(events.time, events.species, events.fish, events.kind, events.value)
             if sim.step_index != self._next_frame:
                 rec.tick()
                 return
-            rec.record(sim.step_index, sim.time, self.scene.groups)
-            self._next_frame = self.scene.frame_step(rec.n_frames)
+            rec.record(sim.step_index, sim.time, self.stage.groups)
+            self._next_frame = self.stage.frame_step(rec.n_frames)
             if self.checkpoints and sim.step_index >= self._next_ck:
                 self.checkpoint()
 
     def checkpoint(self) -> None:
         """Store the full state now (after flushing frames and events)."""
-        self.recorder.checkpoint(self.scene.state_dict(), self.scene.sim.step_index)
-        self._next_ck = self.scene.sim.step_index + self._ck_every
+        self.recorder.checkpoint(self.stage.state_dict(), self.stage.sim.step_index)
+        self._next_ck = self.stage.sim.step_index + self._ck_every
 
     def close(self, reason: str) -> None:
         """Flush, close, and mark the file closed cleanly with ``reason``."""

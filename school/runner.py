@@ -4,8 +4,8 @@
 >>> summary = run("configs/single_fish.toml", "runs/single_fish.h5")   # doctest: +SKIP
 >>> summary = run(None, "runs/single_fish.h5", resume=True)             # doctest: +SKIP
 
-A run is set-up (:func:`_start`: a fresh scene and frame 0, or a resumed one
-continuing its file), the loop (:func:`_loop`: ``scene.step()`` then
+A run is set-up (:func:`_start`: a fresh stage and frame 0, or a resumed one
+continuing its file), the loop (:func:`_loop`: ``stage.step()`` then
 ``recording.after_step(events)`` until the :class:`_Until` policy says stop)
 and the finish (:func:`_finish`: a last checkpoint, the file closed clean, a
 summary). SIGINT and SIGTERM set a flag checked every step: the loop stops,
@@ -160,7 +160,7 @@ def _open_resume(path: Path):
 
 
 def _start(config, out, resume: bool, overrides, seed, flush_seconds: float, timer):
-    """Set-up: the scene and its recording, fresh (frame 0 written) or resumed (frames copied, state loaded)."""
+    """Set-up: the stage and its recording, fresh (frame 0 written) or resumed (frames copied, state loaded)."""
     from .scenario import build
 
     old = None
@@ -173,23 +173,23 @@ def _start(config, out, resume: bool, overrides, seed, flush_seconds: float, tim
     else:
         cfg, stem = _scenario(config, overrides, seed)
         out = Path(out) if out is not None else Path("runs") / f"{stem}.h5"
-    scene = build(cfg)
-    scene.sim.timer = timer
-    if scene.behaviour is not None:
-        scene.behaviour.timer = timer
+    stage = build(cfg)
+    stage.sim.timer = timer
+    if stage.behaviour is not None:
+        stage.behaviour.timer = timer
     if not resume:
-        scene.sim.check_finite()  # a bad initial state never reaches the file
-        recording = scene.recording(out, flush_seconds=flush_seconds)
+        stage.sim.check_finite()  # a bad initial state never reaches the file
+        recording = stage.recording(out, flush_seconds=flush_seconds)
         recording.start()
         recording.record_initial()
     else:
         try:
-            scene.load_state(state)
+            stage.load_state(state)
         except (KeyError, ValueError) as exc:
             old.close()
             raise SchoolError(f"{out}: the checkpoint does not match the config ({exc})") from None
         # the continued run is written beside the original and replaces it only once it holds every frame
-        recording = scene.recording(out.with_name(out.name + ".resume"), flush_seconds=flush_seconds)
+        recording = stage.recording(out.with_name(out.name + ".resume"), flush_seconds=flush_seconds)
         try:
             recording.recorder.copy_frames(old.f, frames0, events0)
         finally:
@@ -199,7 +199,7 @@ def _start(config, out, resume: bool, overrides, seed, flush_seconds: float, tim
         recording.recorder.path = out
         recording.start()
     recording.checkpoint()
-    return scene, recording, out
+    return stage, recording, out
 
 
 def _scenario(config, overrides, seed) -> tuple[Scenario, str]:
@@ -218,9 +218,9 @@ def _scenario(config, overrides, seed) -> tuple[Scenario, str]:
 class _Until:
     """Loop policy: when the run stops, and why (duration, --stop-at, --max-wall, a signal)."""
 
-    def __init__(self, scene, stop_at: float | None, max_wall: float | None):
-        dt = scene.config.simulation.dt
-        self.total = scene.total_steps
+    def __init__(self, stage, stop_at: float | None, max_wall: float | None):
+        dt = stage.config.simulation.dt
+        self.total = stage.total_steps
         self.stop_step = self.total if stop_at is None else min(self.total, int(math.floor(stop_at / dt + 1e-9)))
         self.max_wall = max_wall
         self.wall0 = _time.monotonic()
@@ -239,14 +239,14 @@ class _Until:
         return None
 
 
-def _loop(scene, recording, until: _Until, bar: _Progress) -> tuple[str, bool]:
+def _loop(stage, recording, until: _Until, bar: _Progress) -> tuple[str, bool]:
     """Step and record until the policy says stop. Returns (reason, whether the state is mid-step)."""
-    sim = scene.sim
+    sim = stage.sim
     steps0 = sim.step_index
     try:
         with _signals(until.signal), sim.timer("other"):  # what the marked phases inside leave: the loop itself
             while (reason := until.reason(sim)) is None:
-                recording.after_step(scene.step())
+                recording.after_step(stage.step())
                 bar.update(sim.time, sim.step_index - steps0)
     except NonFiniteStateError as exc:
         bar.close()
@@ -261,11 +261,11 @@ def _loop(scene, recording, until: _Until, bar: _Progress) -> tuple[str, bool]:
     return reason, False
 
 
-def _finish(scene, recording, reason: str, half_step: bool, wall0: float, steps0: int) -> RunSummary:
+def _finish(stage, recording, reason: str, half_step: bool, wall0: float, steps0: int) -> RunSummary:
     """Checkpoint an unfinished run, close the file clean and summarise what it holds."""
     from .io.reader import open_run
 
-    sim = scene.sim
+    sim = stage.sim
     if reason != "completed" and not half_step:
         recording.checkpoint()
     recording.close(reason)
@@ -274,7 +274,7 @@ def _finish(scene, recording, reason: str, half_step: bool, wall0: float, steps0
     with open_run(out, check=False) as r:  # just written and closed by us
         counts = r.event_counts()
         frames = r.n_frames
-    n_fish = sum(int(g.n) for g in scene.groups)
+    n_fish = sum(int(g.n) for g in stage.groups)
     return RunSummary(path=out, frames=frames, steps=sim.step_index, sim_time=sim.time, wall_time=wall,
                       fish_steps_per_s=(sim.step_index - steps0) * n_fish / max(wall, 1e-9), events=counts,
                       stop_reason=reason, completed=reason == "completed",
@@ -327,16 +327,16 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
                           "one second of frames)")
     if stop_at is not None and not stop_at >= 0:
         raise SchoolError(f"--stop-at: {stop_at} is not a time (allowed: >= 0 s)")
-    scene, recording, out = _start(config, out, resume, overrides, seed, flush_seconds,
+    stage, recording, out = _start(config, out, resume, overrides, seed, flush_seconds,
                                    NULL_TIMER if timer is None else timer)
-    sim = scene.sim
-    until = _Until(scene, stop_at, max_wall)
+    sim = stage.sim
+    until = _Until(stage, stop_at, max_wall)
     steps0 = sim.step_index
-    bar = _Progress(progress, scene.total_steps * sim.dt, sim.time, sum(int(g.n) for g in scene.groups))
-    reason, half_step = _loop(scene, recording, until, bar)
+    bar = _Progress(progress, stage.total_steps * sim.dt, sim.time, sum(int(g.n) for g in stage.groups))
+    reason, half_step = _loop(stage, recording, until, bar)
     bar.update(sim.time, sim.step_index - steps0, force=True)
     bar.close()
-    return _finish(scene, recording, reason, half_step, until.wall0, steps0)
+    return _finish(stage, recording, reason, half_step, until.wall0, steps0)
 
 
 __all__ = ["run", "RunSummary"]

@@ -264,7 +264,7 @@ class ScriptEngine:
                 v[...] = d[f"{name}/commands/{k}"]
 
 
-# ---------------------------------------------------------------- the scene
+# ---------------------------------------------------------------- the stage
 
 
 @dataclass
@@ -306,8 +306,10 @@ _NO_EVENTS = StepEvents(np.zeros(0), np.zeros(0, np.int32), np.zeros(0, np.int32
 
 
 @dataclass
-class Scene:
-    """A built scenario: the simulation, its groups and the engines that drive them.
+class Stage:
+    """A scenario built and ready to play: the simulation, its groups and the engines that drive them.
+
+    (The renderer's counterpart, what the camera sees, is :class:`school.viz.scene.Scene`.)
 
     Attributes
     ----------
@@ -352,7 +354,7 @@ class Scene:
         return k + 1
 
     def step(self, steer=None) -> StepEvents:
-        """One step of the scene: commands, physics and checks; returns the events that began in it.
+        """One step of the stage: commands, physics and checks; returns the events that began in it.
 
         In order: last step's one-shot commands return to steady; the behaviour engine writes
         commands (at ``behaviour.rate``); the script entries due fire; ``steer()``, if given,
@@ -376,7 +378,7 @@ class Scene:
         return StepEvents.collect(t0, self.groups, behaviour)
 
     def recording(self, path, *, flush_seconds: float = 0.5, checkpoints: bool = True, metas=None):
-        """A :class:`school.recording.Recording` of this scene into the run file ``path`` (created)."""
+        """A :class:`school.recording.Recording` of this stage into the run file ``path`` (created)."""
         from .recording import Recording
 
         return Recording(self, path, flush_seconds=flush_seconds, checkpoints=checkpoints, metas=metas)
@@ -415,8 +417,8 @@ class Scene:
         set_rng_state(self.rng, d["rng"])
 
 
-def build(config: Scenario) -> Scene:
-    """Build the :class:`Scene` of a validated scenario.
+def build(config: Scenario) -> Stage:
+    """Build the :class:`Stage` of a validated scenario.
 
     Parameters
     ----------
@@ -424,7 +426,7 @@ def build(config: Scenario) -> Scene:
 
     Returns
     -------
-    Scene
+    Stage
 
     Raises
     ------
@@ -456,7 +458,7 @@ def build(config: Scenario) -> Scene:
     behaviour = None
     if getattr(config.behaviour, "active", False):
         behaviour = _make_behaviour(config, groups, rng)
-    return Scene(config=config, sim=sim, groups=groups, species=species, rng=rng, script=script,
+    return Stage(config=config, sim=sim, groups=groups, species=species, rng=rng, script=script,
                  behaviour=behaviour)
 
 
@@ -483,5 +485,5 @@ def _make_behaviour(config: Scenario, groups, rng):
     return Behaviour(config.behaviour, groups=groups, species=config.species, world=config.world, rng=rng)
 
 
-__all__ = ["build", "Scene", "ScriptEngine", "layout_positions", "layout_capacity", "initial_headings",
+__all__ = ["build", "Stage", "StepEvents", "ScriptEngine", "layout_positions", "layout_capacity", "initial_headings",
            "initial_lengths"]

@@ -1,6 +1,6 @@
 """What recording at 30 frames/s adds to the step time: 1000 fish, 20 segments.
 
-Runs the same scene twice from the same state, once stepping only and once
+Runs the same stage twice from the same state, once stepping only and once
 stepping and recording (the runner's recorder: float32 buffers, gzip+shuffle,
 SWMR, flushes every 0.5 s, checkpoints every simulated second), and also
 times the recorder's calls alone. The overhead is
@@ -10,7 +10,7 @@ times the recorder's calls alone. The overhead is
 and, less sensitive to a busy machine, the recorder's own time (frames,
 observables, events, flushes, plus one checkpoint per simulated second) over
 the step time; that one must stay at or below 15 %. The observables are the
-run's own (``Scene.observables``: mean speed and the school measures).
+run's own (``Stage.observables``: mean speed and the school measures).
 Frames are gzip-compressed on a worker thread, so the script also reports
 the process CPU time with and without recording, which counts that thread.
 
@@ -64,20 +64,20 @@ def main(argv=None) -> int:
     frames = 30 if args.seconds is None else max(3, int(args.seconds * args.frame_rate))
     n_steps = int(round(frames * spf))
 
-    scene = build(cfg)
-    sim = scene.sim
+    stage = build(cfg)
+    sim = stage.sim
     for _ in range(20):  # compile and settle
-        scene.step()
-    state = scene.state_dict()
+        stage.step()
+    state = stage.state_dict()
 
     def loop(recording=None):
-        """n_steps of the run loop (scene.step, then recording.after_step); the recorder's own time."""
-        scene.load_state(state)
+        """n_steps of the run loop (stage.step, then recording.after_step); the recorder's own time."""
+        stage.load_state(state)
         sim.timer = PhaseTimer()  # times the "recording" phase of after_step
         t0 = time.perf_counter()
         c0 = time.process_time()
         for _ in range(n_steps):
-            ev = scene.step()
+            ev = stage.step()
             if recording is not None:
                 recording.after_step(ev)
         if recording is not None:
@@ -92,8 +92,8 @@ def main(argv=None) -> int:
             results["plain"].append(wall)
             results["cpu_plain"].append(cpu)
             path = Path(tmp) / f"bench{rep}.h5"
-            scene.load_state(state)
-            recording = scene.recording(path, flush_seconds=0.5, checkpoints=False)  # one timed apart below
+            stage.load_state(state)
+            recording = stage.recording(path, flush_seconds=0.5, checkpoints=False)  # one timed apart below
             recording.start()
             recording.record_initial()
             wall, rt, cpu = loop(recording)

@@ -11,7 +11,7 @@ from school.scenario import build
 
 
 def scene_from(data: dict):
-    """A built Scene from a raw config dict (validated as a TOML file would be)."""
+    """A built Stage from a raw config dict (validated as a TOML file would be)."""
     return build(parse_config(data, file="<test>"))
 
 

@@ -78,7 +78,7 @@ class Driver(Controls):
 
     Attributes
     ----------
-    world : school.scenario.Scene
+    world : school.scenario.Stage
         The simulation, its groups, behaviour and script.
     group : school.simulation.Group
         The driven fish's group; ``fish`` its index.

@@ -384,16 +384,11 @@ class Stage:
         return Recording(self, path, flush_seconds=flush_seconds, checkpoints=checkpoints, metas=metas)
 
     def observables(self) -> dict:
-        """Per-frame observables of every group: name → ``f(group) -> float``, the recorder's hook.
-
-        The mean speed of the live fish (m/s) and the behaviour layer's school measures
-        (``behaviours.observables.recorders``).
-        """
+        """Per-frame observables of every group: name → ``f(group) -> float``, the recorder's hook:
+        the school measures of ``behaviours.observables.recorders`` (mean speed, polarization, …)."""
         from behaviours.observables import recorders
 
-        from .io.writer import mean_speed
-
-        return {"speed": mean_speed, **recorders()}
+        return recorders()
 
     # -- checkpoint ------------------------------------------------------
     def state_dict(self) -> dict[str, np.ndarray]:

@@ -32,24 +32,12 @@ import numpy as np
 import tomli_w
 from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
+from behaviours.config import BehaviourConfig, cross_check
+
 from .errors import SchoolError, UnstableSettingError
+from .layout import layout_capacity
+from .simulation import max_dt
 from .species import Body, Strict
-
-try:  # the behaviour engineer's [behaviour] schema, when it exists
-    from behaviours.config import BehaviourConfig  # type: ignore
-except ImportError:  # pragma: no cover - shim until behaviours/config.py lands
-
-    class BehaviourConfig(Strict):
-        """The ``[behaviour]`` table: only ``model = "none"`` exists so far."""
-
-        model: Literal["none"] = "none"
-
-
-try:
-    from behaviours.config import SpeciesBehaviour  # type: ignore
-except ImportError:  # pragma: no cover
-    SpeciesBehaviour = None
-
 
 Vec3 = tuple[float, float, float]
 
@@ -499,37 +487,7 @@ def _messages(exc: ValidationError, file: str, skip: set = frozenset()) -> list[
 # ---------------------------------------------------------------- cross-field checks
 
 
-def body_reach(body: Body) -> float:
-    """Largest distance from the centre of mass to the body surface, in L (straight body)."""
-    from .body import build_tables
-
-    t = build_tables(body)
-    hw = max(body.profile.half_width) * body.profile.width_scale
-    return float(np.max(np.abs(t.rest[:, 0]))) + hw
-
-
-def min_separation(sp: Species) -> float:
-    """Centre-to-centre distance (m) the 3-D layouts keep between fish so that no two overlap.
-
-    Parallel fish (a fixed heading) need one longest body length; fish facing
-    random directions need twice the reach from the centre of mass.
-    """
-    lmax = sp.length * (1.0 + sp.length_jitter)
-    if sp.initial.heading == "random":
-        return 2.0 * body_reach(sp) * lmax
-    return lmax
-
-
-def abreast_width(sp: Species) -> float:
-    """Width (m) a fish sweeps side to side: 2·(tail half-amplitude + half-width), longest fish."""
-    lmax = sp.length * (1.0 + sp.length_jitter)
-    hw = max(sp.profile.half_width) * sp.profile.width_scale
-    return 2.0 * (sp.amplitude + hw) * lmax
-
-
 def _cross_checks(cfg: Scenario, file: str) -> list[str]:
-    from .scenario import layout_capacity  # late: scenario imports this module
-
     out: list[str] = []
     sim = cfg.simulation
     if sim.frame_rate > 1.0 / sim.dt * (1 + 1e-12):
@@ -542,33 +500,27 @@ def _cross_checks(cfg: Scenario, file: str) -> list[str]:
         if names.index(s.name) != i:
             out.append(f"{file}: species.{i}.name: {s.name!r} is used by species {names.index(s.name)} (allowed: a new name)")
     # stability of dt, per species (the simulation's own limit)
-    try:
-        from .simulation import Simulation  # noqa: F401
-        from .simulation import max_dt
-    except ImportError:  # pragma: no cover - before the physics lands
-        max_dt = None
-    if max_dt is not None:
-        for i, s in enumerate(cfg.species):
-            if s.body != "swimmer" or s.count == 0:
-                continue
-            lmin = s.length * (1.0 - s.length_jitter)
-            try:
-                with np.errstate(all="ignore"):
-                    body = s.body_model()
-                    limit = min(max_dt(body, lmin, cfg.world.water_density),
-                                max_dt(body, s.length * (1 + s.length_jitter), cfg.world.water_density))
-            except (ValueError, ArithmeticError, UnstableSettingError) as exc:
-                out.append(f"{file}: species.{i}: {exc} (allowed: see docs/config.md)")
-                continue
-            if not (math.isfinite(limit) and limit > 0):  # e.g. a length so small its mass underflows
-                out.append(f"{file}: species.{i}.length: {s.length:g} m gives no stable dt (limit {limit}) "
-                           "(allowed: a body with finite, non-zero mass; see docs/config.md)")
-                continue
-            if sim.dt > limit:
-                out.append(
-                    f"{file}: simulation.dt: {sim.dt:g} s is above the stable limit {limit:.4g} s of species "
-                    f"{s.name!r} (allowed: <= {limit:.4g})"
-                )
+    for i, s in enumerate(cfg.species):
+        if s.body != "swimmer" or s.count == 0:
+            continue
+        lmin = s.length * (1.0 - s.length_jitter)
+        try:
+            with np.errstate(all="ignore"):
+                body = s.body_model()
+                limit = min(max_dt(body, lmin, cfg.world.water_density),
+                            max_dt(body, s.length * (1 + s.length_jitter), cfg.world.water_density))
+        except (ValueError, ArithmeticError, UnstableSettingError) as exc:
+            out.append(f"{file}: species.{i}: {exc} (allowed: see docs/config.md)")
+            continue
+        if not (math.isfinite(limit) and limit > 0):  # e.g. a length so small its mass underflows
+            out.append(f"{file}: species.{i}.length: {s.length:g} m gives no stable dt (limit {limit}) "
+                       "(allowed: a body with finite, non-zero mass; see docs/config.md)")
+            continue
+        if sim.dt > limit:
+            out.append(
+                f"{file}: simulation.dt: {sim.dt:g} s is above the stable limit {limit:.4g} s of species "
+                f"{s.name!r} (allowed: <= {limit:.4g})"
+            )
     for i, s in enumerate(cfg.species):
         ini = s.initial
         if ini.heading != "random":
@@ -621,8 +573,6 @@ def _cross_checks(cfg: Scenario, file: str) -> list[str]:
                     f"{file}: script.{j}.angle: climb of {e.angle:g} deg is steeper than climb.max_pitch of "
                     f"{sp.name!r} (allowed: |angle| <= {sp.climb.max_pitch:g})"
                 )
-    from behaviours.config import cross_check  # late: behaviours imports school
-
     out += cross_check(cfg, file)
     return out
 
@@ -720,6 +670,5 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), s
 
 __all__ = [
     "Scenario", "SimulationConfig", "WorldConfig", "Bounds", "Obstacle", "Species", "Initial", "ScriptEntry",
-    "BehaviourConfig", "load_config", "parse_config", "apply_overrides", "read_toml", "min_separation",
-    "abreast_width", "body_reach", "LAYOUTS", "COMMANDS",
+    "BehaviourConfig", "load_config", "parse_config", "apply_overrides", "read_toml", "LAYOUTS", "COMMANDS",
 ]

@@ -2,8 +2,8 @@
 
 Lengths are in body lengths (BL) of the fish that applies the rule, speeds
 in BL/s, angles in degrees, times in seconds, unless a name or description
-says otherwise. The geometry the rules avoid (bounds and sphere obstacles)
-is the scenario's ``[world]`` table, in metres (:meth:`World.from_scenario`).
+says otherwise. The geometry the rules avoid (bounds and obstacles) is the
+scenario's ``[world]`` table, in metres (:class:`school.world.World`).
 
 A species may get its own parameters under ``[behaviour.species.<name>]``
 (:class:`SpeciesBehaviour`) with the keys ``model``, ``reynolds``,
@@ -25,72 +25,19 @@ from __future__ import annotations
 
 from typing import Literal, Optional
 
-from pydantic import ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from school.species import Strict
+from school.world import Vec3
 
 __all__ = [
-    "BehaviourConfig", "SpeciesBehaviour", "PointAgent", "World", "Sphere", "Box",
-    "ReynoldsConfig", "CouzinConfig", "ArbiterConfig", "PredatorConfig", "NeighbourConfig",
-    "cross_check",
+    "BehaviourConfig", "SpeciesBehaviour", "PointAgent", "ReynoldsConfig", "CouzinConfig", "ArbiterConfig",
+    "PredatorConfig", "NeighbourConfig", "cross_check",
 ]
-
-Vec3 = tuple[float, float, float]
-
-
-class _Table(Strict):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
-
-
-# --------------------------------------------------------------------------- world
-
-class Sphere(_Table):
-    """A spherical obstacle, avoided by look-ahead."""
-
-    centre: Vec3 = Field(description="m")
-    radius: float = Field(gt=0.0, description="m")
-
-
-class Box(_Table):
-    """An axis-aligned box, m: ``min`` and ``max`` corners."""
-
-    min: Vec3
-    max: Vec3
-
-    @model_validator(mode="after")
-    def _order(self) -> "Box":
-        if any(a >= b for a, b in zip(self.min, self.max)):
-            raise ValueError("box: every min must be below its max")
-        return self
-
-
-class World(_Table):
-    """Scene geometry the rules see, m.
-
-    ``bounds``: the world box. The containment rule pulls fish back inside
-    it, and the obstacles rule avoids its faces as walls, by look-ahead.
-    ``spheres``: spherical obstacles (obstacles rule).
-    """
-
-    bounds: Optional[Box] = None
-    spheres: list[Sphere] = Field(default_factory=list)
-
-    @classmethod
-    def from_scenario(cls, world) -> "World":
-        """The geometry of a scenario's ``[world]`` table (``school.config.WorldConfig``)."""
-        if world is None:
-            return cls()
-        if isinstance(world, World):
-            return world
-        b = getattr(world, "bounds", None)
-        return cls(bounds=None if b is None else Box(min=tuple(b.min), max=tuple(b.max)),
-                   spheres=[Sphere(centre=tuple(o.center), radius=o.radius)
-                            for o in getattr(world, "obstacles", []) if o.kind == "sphere"])
-
 
 # --------------------------------------------------------------------------- rules
 
-class Separation(_Table):
+class Separation(Strict):
     """Steer away from neighbours closer than ``radius``: push Σ −r̂·(radius/d − 1), capped at ``cap``."""
 
     weight: float = Field(2.0, ge=0.0)
@@ -98,21 +45,21 @@ class Separation(_Table):
     cap: float = Field(3.0, gt=0.0, description="largest push, in weights")
 
 
-class Alignment(_Table):
+class Alignment(Strict):
     """Match the mean velocity of neighbours within ``radius``."""
 
     weight: float = Field(1.0, ge=0.0)
     radius: float = Field(2.5, gt=0.0, description="BL")
 
 
-class Cohesion(_Table):
+class Cohesion(Strict):
     """Steer toward the centroid of neighbours within ``radius``."""
 
     weight: float = Field(0.8, ge=0.0)
     radius: float = Field(5.0, gt=0.0, description="BL")
 
 
-class Flee(_Table):
+class Flee(Strict):
     """Steer away from predators within ``radius``; stronger when close and approaching."""
 
     weight: float = Field(4.0, ge=0.0)
@@ -121,7 +68,7 @@ class Flee(_Table):
     rear_detection: float = Field(0.5, gt=0.0, le=1.0, description="share of the radius for a predator in the blind sector")
 
 
-class Obstacles(_Table):
+class Obstacles(Strict):
     """Look-ahead avoidance of the world's sphere obstacles and of the faces of its bounds."""
 
     weight: float = Field(5.0, ge=0.0)
@@ -129,14 +76,14 @@ class Obstacles(_Table):
     margin: float = Field(1.5, ge=0.0, description="BL of clearance of the centre of mass from surfaces (the head reaches ½ BL ahead)")
 
 
-class Containment(_Table):
+class Containment(Strict):
     """Soft pull back inside the world bounds, growing over ``margin`` inside the edge."""
 
     weight: float = Field(3.0, ge=0.0)
     margin: float = Field(3.0, gt=0.0, description="BL")
 
 
-class Goal(_Table):
+class Goal(Strict):
     """Follow ``waypoints`` (m) in order; each fish moves on once it is within
     ``arrive`` m of its waypoint or has passed it."""
 
@@ -146,7 +93,7 @@ class Goal(_Table):
     arrive: float = Field(1.0, gt=0.0, description="m")
 
 
-class Wander(_Table):
+class Wander(Strict):
     """Smooth random steering: an Ornstein–Uhlenbeck vector of correlation ``time``."""
 
     weight: float = Field(0.3, ge=0.0)
@@ -154,13 +101,13 @@ class Wander(_Table):
     vertical: float = Field(0.3, ge=0.0, le=1.0, description="share of the noise in z")
 
 
-class Cruise(_Table):
+class Cruise(Strict):
     """Pull the speed toward the fish's preferred cruising speed (``arbiter.speed``)."""
 
     weight: float = Field(1.0, ge=0.0)
 
 
-class ReynoldsConfig(_Table):
+class ReynoldsConfig(Strict):
     """Reynolds 1987 rule set: prioritised sum, budget ``max_steer`` cruise speeds.
 
     Priority (registry order): obstacles, containment, flee, separation >
@@ -181,7 +128,7 @@ class ReynoldsConfig(_Table):
     cruise: Cruise = Field(default_factory=Cruise)
 
 
-class CouzinConfig(_Table):
+class CouzinConfig(Strict):
     """Couzin et al. 2002 zonal model (contract keys). Lengths in BL.
 
     Defaults are the paper's parameters (r_r = 1, α = 270°, θ = 40°/s,
@@ -196,7 +143,7 @@ class CouzinConfig(_Table):
     noise: float = Field(0.05, ge=0.0, description="σ, rad")
 
 
-class ArbiterConfig(_Table):
+class ArbiterConfig(Strict):
     """Desired velocity → body command (steady / turn / rapid start)."""
 
     speed: float = Field(2.0, gt=0.0, description="preferred cruising speed, BL/s (swimmers; point agents use species.speed)")
@@ -225,7 +172,7 @@ class ArbiterConfig(_Table):
         return self
 
 
-class PredatorConfig(_Table):
+class PredatorConfig(Strict):
     """Pursuit by ``role = "predator"`` species. Lengths in predator BL."""
 
     target: Literal["nearest", "isolated", "centre"] = "nearest"
@@ -241,7 +188,7 @@ class PredatorConfig(_Table):
     stop: Optional[float] = Field(None, ge=0.0, description="s: hunting stops (the predator cruises on)")
 
 
-class NeighbourConfig(_Table):
+class NeighbourConfig(Strict):
     k_max: int = Field(32, ge=1, le=4096, description="initial neighbour buffer per fish (grows on overflow)")
 
 
@@ -250,7 +197,7 @@ class NeighbourConfig(_Table):
 Model = Literal["none", "reynolds", "couzin"]
 
 
-class SpeciesBehaviour(_Table):
+class SpeciesBehaviour(Strict):
     """Per-species ``behaviour`` sub-table: the keys set here override the global table."""
 
     model: Optional[Model] = None
@@ -261,7 +208,7 @@ class SpeciesBehaviour(_Table):
     point: Optional[PointAgent] = None
 
 
-class PointAgent(_Table):
+class PointAgent(Strict):
     """``body = "point"`` species: constant-speed agents with a turning-rate limit.
 
     Their cruising speed is ``species.speed`` (else ``species.initial.speed``),
@@ -282,7 +229,7 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-class BehaviourConfig(_Table):
+class BehaviourConfig(Strict):
     """The ``[behaviour]`` table.
 
     ``model``: ``"none"`` leaves commands to the script, ``"reynolds"`` or ``"couzin"``.
@@ -319,9 +266,7 @@ def cross_check(scenario, file: str) -> list[str]:
 
     ``FILE: key: problem (allowed: ...)``, as :func:`school.config.parse_config` reports them.
     """
-    b = getattr(scenario, "behaviour", None)
-    if not isinstance(b, BehaviourConfig):
-        return []
+    b = scenario.behaviour
     names = [s.name for s in scenario.species]
     out = []
     for name in b.species:

@@ -44,9 +44,10 @@ import numpy as np
 from school.commands import RAPID_START, STEADY, TURN
 from school.errors import SchoolError
 from school.timing import NULL_TIMER
+from school.world import World
 
 from .arbiter import ArbiterState, arbitrate
-from .config import BehaviourConfig, World
+from .config import BehaviourConfig
 from .couzin import couzin_direction
 from .neighbours import neighbours
 from .predators import PredatorState, captures, choose_targets, pursue, snout
@@ -115,8 +116,8 @@ class Behaviour:
     groups : list of groups, optional; only used to check that every
         ``[behaviour.species.<name>]`` names one of them.
     species : list of ``school.config.Species``, optional, for the same check.
-    world : the scenario's ``[world]`` (``school.config.WorldConfig``) or a
-        :class:`behaviours.config.World`: bounds and sphere obstacles, m.
+    world : :class:`school.world.World` or dict, optional: the scenario's ``[world]``, its bounds
+        and obstacles, m.
     rng : numpy Generator, optional; with ``groups``, the per-fish state
         (speed jitter) is drawn now, in group order, so that a checkpoint
         taken before the first update already holds every array.
@@ -135,7 +136,7 @@ class Behaviour:
     def __init__(self, config: BehaviourConfig | dict | None = None, groups=None, species=None, world=None,
                  rng: Optional[np.random.Generator] = None):
         self.config = config if isinstance(config, BehaviourConfig) else BehaviourConfig.model_validate(config or {})
-        self.world = World.from_scenario(world)
+        self.world = world if isinstance(world, World) else World.model_validate(world or {})
         known = {g.name for g in groups or ()} | {s.name for s in species or ()}
         if known:
             for name in self.config.species:

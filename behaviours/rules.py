@@ -428,7 +428,7 @@ class RuleContext:
     length : (N,) m.   cruise : (N,) m/s, preferred speed of each fish.
     nbr : NeighbourList of the group (or None).
     pred_position, pred_velocity : (M, 3) every live predator.
-    world : :class:`behaviours.config.World`.
+    world : :class:`school.world.World`, or None: bounds and obstacles, m.
     dt : s since the last update.   time : s.
     goal_target : (N,) int64 state of the goal rule (written).
     wander_state : (N, 3) state of the wander rule (written).
@@ -497,9 +497,8 @@ def obstacles(ctx: RuleContext, p, out: np.ndarray) -> None:
     if w is None or p.weight == 0.0:
         return
     gain = p.weight * ctx.cruise
-    if w.spheres:
-        c = np.array([s.centre for s in w.spheres], float)
-        r = np.array([s.radius for s in w.spheres], float)
+    c, r = w.spheres()
+    if r.size:
         sphere_kernel(ctx.position, ctx.heading, ctx.length, _reach(ctx, p), c, r, p.margin, gain, out)
     if w.bounds is not None:
         wall_kernel(ctx.position, ctx.heading, ctx.length, _reach(ctx, p),

@@ -38,8 +38,7 @@ from .errors import SchoolError, UnstableSettingError
 from .layout import layout_capacity
 from .simulation import max_dt
 from .species import Body, Strict
-
-Vec3 = tuple[float, float, float]
+from .world import OBSTACLE_KINDS, Obstacle, Vec3, World
 
 LAYOUTS = ("line", "grid", "box", "sphere", "disc")
 COMMANDS = ("steady", "turn", "rapid_start", "climb")
@@ -58,35 +57,6 @@ class SimulationConfig(Strict):
     checkpoint_interval: float = Field(1.0, gt=0.0, le=1.0e7, description="s of simulated time between checkpoints")
     compression: int = Field(0, ge=0, le=9, description="gzip level of the recorded frames; 0: none (gzip saves ~25 % "
                                                          "of the file and costs ~40 % of a step at 10k fish)")
-
-
-class Bounds(Strict):
-    """Soft box ``min``..``max`` (m), for the behaviour layer's wall avoidance."""
-
-    min: Vec3
-    max: Vec3
-
-    @model_validator(mode="after")
-    def _order(self) -> "Bounds":
-        if any(a >= b for a, b in zip(self.min, self.max)):
-            raise ValueError("min must be below max on every axis (allowed: min < max)")
-        return self
-
-
-class Obstacle(Strict):
-    """A solid obstacle; only spheres so far."""
-
-    kind: Literal["sphere"] = "sphere"
-    center: Vec3 = (0.0, 0.0, 0.0)
-    radius: float = Field(1.0, gt=0.0, le=1.0e4, description="m")
-
-
-class WorldConfig(Strict):
-    """``[world]``: the water and what is in it."""
-
-    water_density: float = Field(1000.0, ge=0.0, le=5000.0, description="kg/m³; 0 = no fluid (a physics check)")
-    bounds: Optional[Bounds] = None
-    obstacles: list[Obstacle] = Field(default_factory=list)
 
 
 class Initial(Strict):
@@ -202,7 +172,7 @@ class Scenario(Strict):
     """A whole scenario file."""
 
     simulation: SimulationConfig = Field(default_factory=SimulationConfig)
-    world: WorldConfig = Field(default_factory=WorldConfig)
+    world: World = Field(default_factory=World)
     species: list[Species] = Field(min_length=1)
     behaviour: BehaviourConfig = Field(default_factory=BehaviourConfig)
     script: list[ScriptEntry] = Field(default_factory=list)
@@ -307,7 +277,14 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...], file: st
 
 
 def _loc_key(loc: tuple) -> str:
-    return ".".join(str(p) for p in loc)
+    """The dotted key of an error location, as the file spells it."""
+    return ".".join(str(p) for p in _public(loc))
+
+
+def _public(loc: tuple) -> tuple:
+    """``loc`` without the obstacle kinds pydantic inserts (``world.obstacles.0.sphere.radius`` is
+    ``world.obstacles.0.radius`` in the file)."""
+    return tuple(p for i, p in enumerate(loc) if not (p in OBSTACLE_KINDS and _walk(loc[:i])[1] == Obstacle))
 
 
 def _strip_optional(ann):
@@ -324,6 +301,9 @@ def _walk(loc: tuple) -> tuple[Any, Any]:
     holder = None
     for part in loc:
         ann = _strip_optional(ann)
+        if ann == Obstacle and part in OBSTACLE_KINDS:  # the kind pydantic chose goes before its keys
+            ann = OBSTACLE_KINDS[part]
+            continue
         origin = typing.get_origin(ann)
         if isinstance(part, int):
             if origin in (list, tuple):
@@ -389,6 +369,9 @@ def _allowed_of(loc: tuple) -> str:
     _, ann = _walk(loc)
     if ann is None:
         return "see docs/config.md"
+    if ann == Obstacle:
+        return "; ".join(f'a table with kind = "{k}" and keys {", ".join(c.model_fields)}'
+                         for k, c in OBSTACLE_KINDS.items())
     if typing.get_origin(ann) is Literal:
         return ", ".join(str(c) for c in typing.get_args(ann))
     if isinstance(ann, type) and issubclass(ann, BaseModel):
@@ -432,6 +415,11 @@ def _describe(err: dict, file: str) -> str:
     if kind == "too_long" and ctx.get("field_type") == "Tuple":
         n = ctx.get("max_length")
         return f"{file}: {key}: expected {n} numbers, got {ctx.get('actual_length')} (allowed: an array of {n} numbers)"
+    if kind == "union_tag_invalid":  # an obstacle of unknown kind
+        return (f"{file}: {key}.kind: {inp.get('kind')!r} is not one of the choices "
+                f"(allowed: {', '.join(OBSTACLE_KINDS)})")
+    if kind == "union_tag_not_found":
+        return f"{file}: {key}: expected a table, got {_type_name(inp)} {inp!r} (allowed: {_allowed_of(loc)})"
     if kind == "literal_error":
         return f"{file}: {key}: {inp!r} is not one of the choices (allowed: {_allowed_of(loc)})"
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
@@ -476,7 +464,7 @@ def _non_finite(data: Any, loc: tuple = ()) -> list[tuple]:
 def _messages(exc: ValidationError, file: str, skip: set = frozenset()) -> list[str]:
     out: list[str] = []
     for err in exc.errors():
-        if tuple(err["loc"]) in skip:
+        if _public(tuple(err["loc"])) in skip:
             continue
         line = _describe(err, file)
         if line not in out:
@@ -669,6 +657,6 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), s
 
 
 __all__ = [
-    "Scenario", "SimulationConfig", "WorldConfig", "Bounds", "Obstacle", "Species", "Initial", "ScriptEntry",
-    "BehaviourConfig", "load_config", "parse_config", "apply_overrides", "read_toml", "LAYOUTS", "COMMANDS",
+    "Scenario", "SimulationConfig", "Species", "Initial", "ScriptEntry", "load_config", "parse_config",
+    "apply_overrides", "read_toml", "LAYOUTS", "COMMANDS",
 ]

@@ -157,6 +157,12 @@ MALFORMED = [
     ("bounds inverted", _set(("world", "bounds"), {"min": [1, 1, 1], "max": [0, 0, 0]}), "world.bounds", "min < max"),
     ("table given a number", _set(("simulation",), 3), "simulation", "expected a table"),
     ("zero heading", _set(("species", 0, "initial", "heading"), [0, 0, 0]), "species.0.initial.heading", "random"),
+    ("unknown obstacle kind", _set(("world", "obstacles"), [{"kind": "cube"}]), "world.obstacles.0.kind", "sphere"),
+    ("obstacle radius out of range", _set(("world", "obstacles"), [{"kind": "sphere", "radius": -1.0}]),
+     "world.obstacles.0.radius", "> 0"),
+    ("unknown obstacle key", _set(("world", "obstacles"), [{"radus": 1.0}]), "world.obstacles.0.radus",
+     "did you mean 'radius'"),
+    ("obstacle not a table", _set(("world", "obstacles"), [3]), "world.obstacles.0", 'kind = "sphere"'),
 ]
 
 
@@ -293,13 +299,16 @@ def test_docs_list_every_run_key():
     """Standards "documented in docs/": docs/config.md names every key of the run-file schema's own tables."""
     from pathlib import Path
 
-    from school.config import Bounds, Initial, Obstacle, ScriptEntry, SimulationConfig, Species, WorldConfig
+    from school.config import Initial, ScriptEntry, SimulationConfig, Species
     from school.species import Body
+    from school.world import OBSTACLE_KINDS, Box, World
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "config.md").read_text()
-    tables = {"simulation.": SimulationConfig, "world.": WorldConfig, "world.bounds.": Bounds,
-              "world.obstacles[].": Obstacle, "species[].initial.": Initial, "script[].": ScriptEntry}
+    tables = {"simulation.": SimulationConfig, "world.": World, "world.bounds.": Box,
+              "species[].initial.": Initial, "script[].": ScriptEntry}
+    tables.update({"world.obstacles[].": kind for kind in OBSTACLE_KINDS.values()})
     keys = [p + k for p, m in tables.items() for k in m.model_fields]
     keys += ["species[]." + k for k in Species.model_fields if k not in Body.model_fields or k == "length"]
     missing = [k for k in keys if f"`{k}`" not in text]
     assert not missing, missing
+

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from behaviours.arbiter import ArbiterState, arbitrate, escape_yaw, wrap
-from behaviours.config import ArbiterConfig, World
+from behaviours.config import ArbiterConfig
 from behaviours.couzin import limit_turn, zonal_direction
 from behaviours.neighbours import neighbours
 from behaviours.reynolds import prioritised_sum, rule_order
-from behaviours.rules import (alignment_kernel, cohesion_kernel, containment_kernel, flee_kernel, goal_kernel,
+from behaviours.rules import (RULES, RuleContext, alignment_kernel, cohesion_kernel, containment_kernel, flee_kernel, goal_kernel,
                               separation_kernel, sphere_kernel, wander_update)
 from school.commands import RAPID_START, STEADY, TURN, Commands
 from school.points import PointGroup
@@ -167,9 +167,21 @@ def test_point_agent_latches_a_turn_and_keeps_its_speed():
     assert np.degrees(g.yaw[0]) == pytest.approx(90.0, abs=0.5)  # stops at the target
 
 
-def test_world_from_scenario():
-    from school.config import WorldConfig
+def test_rules_read_the_scenario_world():
+    """One world model: the [world] table of a scenario is what the obstacle rule avoids, as given."""
+    from school.config import parse_config
 
-    w = World.from_scenario(WorldConfig(bounds={"min": [-1, -1, -1], "max": [1, 1, 1]},
-                                        obstacles=[{"kind": "sphere", "center": [0, 0, 0], "radius": 0.5}]))
-    assert w.bounds.max == (1, 1, 1) and w.spheres[0].radius == 0.5
+    cfg = parse_config({"world": {"bounds": {"min": [-10, -10, -10], "max": [10, 10, 10]},
+                                  "obstacles": [{"kind": "sphere", "center": [2.0, 0.1, 0], "radius": 0.5}]},
+                        "species": [{"name": "a"}]})
+    w = cfg.world
+    assert w.bounds.max == (10, 10, 10) and w.obstacles[0].radius == 0.5
+    centres, radii = w.spheres()
+    assert centres.tolist() == [[2.0, 0.1, 0.0]] and radii.tolist() == [0.5]
+    ctx = RuleContext(np.zeros((1, 3)), np.array([X]), np.array([X]), np.ones(1), np.ones(1), world=w)
+    out = np.zeros((1, 3))
+    RULES["obstacles"].apply(ctx, cfg.behaviour.reynolds.obstacles, out)
+    want = np.zeros((1, 3))
+    sphere_kernel(ctx.position, ctx.heading, ctx.length, cfg.behaviour.reynolds.obstacles.lookahead * ctx.cruise + 1.0,
+                  centres, radii, cfg.behaviour.reynolds.obstacles.margin, cfg.behaviour.reynolds.obstacles.weight * ctx.cruise, want)
+    assert out[0, 1] < 0.0 and np.array_equal(out, want)  # sideways, away from the sphere's side

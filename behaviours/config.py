@@ -5,10 +5,17 @@ in BL/s, angles in degrees, times in seconds, unless a name or description
 says otherwise. The geometry the rules avoid (bounds and obstacles) is the
 scenario's ``[world]`` table, in metres (:class:`school.world.World`).
 
+The rules both models use, ``flee``, ``obstacles`` and ``containment``,
+have their own tables ``[behaviour.flee]``, ``[behaviour.obstacles]``,
+``[behaviour.containment]``. Their old place under ``[behaviour.reynolds]``
+is still read, with a :class:`FutureWarning` naming the new key; giving
+both is an error.
+
 A species may get its own parameters under ``[behaviour.species.<name>]``
 (:class:`SpeciesBehaviour`) with the keys ``model``, ``reynolds``,
-``couzin``, ``arbiter``, ``predator``, ``point``; the keys it sets override
-the global ones, key by key (:meth:`BehaviourConfig.for_species`).
+``couzin``, ``flee``, ``obstacles``, ``containment``, ``arbiter``,
+``predator``, ``point``; the keys it sets override the global ones, key by
+key (:meth:`BehaviourConfig.for_species`).
 
 Example
 -------
@@ -23,41 +30,22 @@ Example
 
 from __future__ import annotations
 
+import warnings
 from typing import Literal, Optional
 
 from pydantic import Field, model_validator
 
+from school.errors import SchoolError
 from school.species import Strict
 from school.world import Vec3
 
 __all__ = [
     "BehaviourConfig", "SpeciesBehaviour", "PointAgent", "ReynoldsConfig", "CouzinConfig", "ArbiterConfig",
-    "PredatorConfig", "NeighbourConfig", "cross_check",
+    "PredatorConfig", "NeighbourConfig", "Flee", "Obstacles", "Containment", "SHARED_RULES", "move_old_keys",
+    "cross_check",
 ]
 
-# --------------------------------------------------------------------------- rules
-
-class Separation(Strict):
-    """Steer away from neighbours closer than ``radius``: push Σ −r̂·(radius/d − 1), capped at ``cap``."""
-
-    weight: float = Field(2.0, ge=0.0)
-    radius: float = Field(1.5, gt=0.0, description="BL")
-    cap: float = Field(3.0, gt=0.0, description="largest push, in weights")
-
-
-class Alignment(Strict):
-    """Match the mean velocity of neighbours within ``radius``."""
-
-    weight: float = Field(1.0, ge=0.0)
-    radius: float = Field(2.5, gt=0.0, description="BL")
-
-
-class Cohesion(Strict):
-    """Steer toward the centroid of neighbours within ``radius``."""
-
-    weight: float = Field(0.8, ge=0.0)
-    radius: float = Field(5.0, gt=0.0, description="BL")
-
+# --------------------------------------------------------------------------- rules of both models
 
 class Flee(Strict):
     """Steer away from predators within ``radius``; stronger when close and approaching."""
@@ -81,6 +69,34 @@ class Containment(Strict):
 
     weight: float = Field(3.0, ge=0.0)
     margin: float = Field(3.0, gt=0.0, description="BL")
+
+
+# Rules of both models: their tables sit at the top of [behaviour] (once under [behaviour.reynolds]).
+SHARED_RULES = ("flee", "obstacles", "containment")
+
+
+# --------------------------------------------------------------------------- reynolds rules
+
+class Separation(Strict):
+    """Steer away from neighbours closer than ``radius``: push Σ −r̂·(radius/d − 1), capped at ``cap``."""
+
+    weight: float = Field(2.0, ge=0.0)
+    radius: float = Field(1.5, gt=0.0, description="BL")
+    cap: float = Field(3.0, gt=0.0, description="largest push, in weights")
+
+
+class Alignment(Strict):
+    """Match the mean velocity of neighbours within ``radius``."""
+
+    weight: float = Field(1.0, ge=0.0)
+    radius: float = Field(2.5, gt=0.0, description="BL")
+
+
+class Cohesion(Strict):
+    """Steer toward the centroid of neighbours within ``radius``."""
+
+    weight: float = Field(0.8, ge=0.0)
+    radius: float = Field(5.0, gt=0.0, description="BL")
 
 
 class Goal(Strict):
@@ -111,7 +127,8 @@ class ReynoldsConfig(Strict):
     """Reynolds 1987 rule set: prioritised sum, budget ``max_steer`` cruise speeds.
 
     Priority (registry order): obstacles, containment, flee, separation >
-    alignment, cruise > cohesion, goal, wander.
+    alignment, cruise > cohesion, goal, wander. The tables of obstacles,
+    containment and flee are the shared ones of :class:`BehaviourConfig`.
     """
 
     field_of_view: float = Field(300.0, gt=0.0, le=360.0, description="deg")
@@ -120,9 +137,6 @@ class ReynoldsConfig(Strict):
     separation: Separation = Field(default_factory=Separation)
     alignment: Alignment = Field(default_factory=Alignment)
     cohesion: Cohesion = Field(default_factory=Cohesion)
-    flee: Flee = Field(default_factory=Flee)
-    obstacles: Obstacles = Field(default_factory=Obstacles)
-    containment: Containment = Field(default_factory=Containment)
     goal: Goal = Field(default_factory=Goal)
     wander: Wander = Field(default_factory=Wander)
     cruise: Cruise = Field(default_factory=Cruise)
@@ -203,6 +217,9 @@ class SpeciesBehaviour(Strict):
     model: Optional[Model] = None
     reynolds: Optional[ReynoldsConfig] = None
     couzin: Optional[CouzinConfig] = None
+    flee: Optional[Flee] = None
+    obstacles: Optional[Obstacles] = None
+    containment: Optional[Containment] = None
     arbiter: Optional[ArbiterConfig] = None
     predator: Optional[PredatorConfig] = None
     point: Optional[PointAgent] = None
@@ -229,12 +246,66 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
+def _move_shared_rules(table: dict, prefix: str, where: str) -> tuple[dict, list[str]]:
+    """``table`` with ``<prefix>.reynolds.<rule>`` of each shared rule moved to ``<prefix>.<rule>``
+    (the input is not changed); and one problem line per rule given at both places."""
+    rey = table.get("reynolds")
+    if not isinstance(rey, dict) or not any(k in rey for k in SHARED_RULES):
+        return table, []
+    table, rey = dict(table), dict(rey)
+    problems = []
+    for k in (k for k in SHARED_RULES if k in rey):
+        old, new = f"{prefix}.reynolds.{k}", f"{prefix}.{k}"
+        value = rey.pop(k)
+        if k in table:  # reported here, and dropped so that nothing else reports it
+            problems.append(f"{where}{old}: given together with {new}, its new name (allowed: only {new})")
+            continue
+        table[k] = value
+        # FutureWarning: shown to CLI users by default, and once for the same message.
+        warnings.warn(f"{where}{old}: deprecated key, read as {new} (allowed: {new})", FutureWarning, stacklevel=3)
+    if rey:
+        table["reynolds"] = rey
+    else:  # as if never written: an empty override would still count as set
+        del table["reynolds"]
+    return table, problems
+
+
+def move_old_keys(table, file: str | None = None) -> tuple[object, list[str]]:
+    """Read the shared rules' old keys ``behaviour[.species.<name>].reynolds.<rule>`` at their new place.
+
+    Parameters
+    ----------
+    table : the raw ``[behaviour]`` table (parsed TOML); anything but a dict is returned as is.
+    file : name for the messages.
+
+    Returns
+    -------
+    table : the table with every old key moved (the input is not changed); each move warns
+        with a :class:`FutureWarning` naming the old and the new key.
+    problems : one ``FILE: key: problem (allowed: ...)`` line per rule given at both places.
+    """
+    if not isinstance(table, dict):
+        return table, []
+    where = f"{file}: " if file else ""
+    table, problems = _move_shared_rules(table, "behaviour", where)
+    species = table.get("species")
+    if isinstance(species, dict):
+        moved = {}
+        for name, own in species.items():
+            moved[name], more = _move_shared_rules(own, f"behaviour.species.{name}", where) \
+                if isinstance(own, dict) else (own, [])
+            problems += more
+        table = {**table, "species": moved}
+    return table, problems
+
+
 class BehaviourConfig(Strict):
     """The ``[behaviour]`` table.
 
     ``model``: ``"none"`` leaves commands to the script, ``"reynolds"`` or ``"couzin"``.
     ``rate``: Hz at which behaviour updates (≤ physics rate; a reaction time).
     ``species``: per-species overrides, ``[behaviour.species.<name>]``.
+    ``flee``, ``obstacles``, ``containment``: the rules both models use (:data:`SHARED_RULES`).
     """
 
     model: Model = "none"
@@ -242,10 +313,31 @@ class BehaviourConfig(Strict):
     neighbours: NeighbourConfig = Field(default_factory=NeighbourConfig)
     reynolds: ReynoldsConfig = Field(default_factory=ReynoldsConfig)
     couzin: CouzinConfig = Field(default_factory=CouzinConfig)
+    flee: Flee = Field(default_factory=Flee)
+    obstacles: Obstacles = Field(default_factory=Obstacles)
+    containment: Containment = Field(default_factory=Containment)
     arbiter: ArbiterConfig = Field(default_factory=ArbiterConfig)
     predator: PredatorConfig = Field(default_factory=PredatorConfig)
     point: PointAgent = Field(default_factory=PointAgent)
     species: dict[str, SpeciesBehaviour] = Field(default_factory=dict)
+
+    @classmethod
+    def from_table(cls, table: dict) -> "BehaviourConfig":
+        """Validate a raw ``[behaviour]`` table, old keys included (:func:`move_old_keys`).
+
+        Raises
+        ------
+        SchoolError
+            When a shared rule is given at its old and its new place.
+        """
+        table, problems = move_old_keys(table)
+        if problems:
+            raise SchoolError("\n".join(problems))
+        return cls.model_validate(table)
+
+    def rule(self, name: str):
+        """The parameter table of rule ``name``: a shared rule's own table, else ``reynolds.<name>``."""
+        return getattr(self, name) if name in SHARED_RULES else getattr(self.reynolds, name)
 
     def for_species(self, name: str) -> "BehaviourConfig":
         """This table with ``[behaviour.species.<name>]`` laid over it (``species`` emptied)."""

@@ -135,7 +135,7 @@ class Behaviour:
 
     def __init__(self, config: BehaviourConfig | dict | None = None, groups=None, species=None, world=None,
                  rng: Optional[np.random.Generator] = None):
-        self.config = config if isinstance(config, BehaviourConfig) else BehaviourConfig.model_validate(config or {})
+        self.config = config if isinstance(config, BehaviourConfig) else BehaviourConfig.from_table(config or {})
         self.world = world if isinstance(world, World) else World.model_validate(world or {})
         known = {g.name for g in groups or ()} | {s.name for s in species or ()}
         if known:
@@ -252,8 +252,8 @@ class Behaviour:
             cruise = pc.cruise * L
             ctx = RuleContext(g.position[rows], vel, g.heading[rows], L, cruise, world=self.world, dt=dt, time=time)
             req = np.zeros((3, rows.shape[0], 3))
-            RULES["obstacles"].apply(ctx, cfg.reynolds.obstacles, req[0])
-            RULES["containment"].apply(ctx, cfg.reynolds.containment, req[1])
+            RULES["obstacles"].apply(ctx, cfg.obstacles, req[0])
+            RULES["containment"].apply(ctx, cfg.containment, req[1])
             req[2] = want - vel
             desired = vel + prioritised_sum(req, np.linalg.norm(want, axis=1) + cfg.reynolds.max_steer * cruise)
             lo = 0.5 * cruise
@@ -300,19 +300,19 @@ class Behaviour:
                 vdir = np.where(np.linalg.norm(vdir, axis=1, keepdims=True) > 0, vdir, head)
                 # flee and world avoidance bend the zonal direction before the turn limit
                 req = np.zeros((3, rows.shape[0], 3))
-                RULES["obstacles"].apply(ctx, cfg.reynolds.obstacles, req[0])
-                RULES["containment"].apply(ctx, cfg.reynolds.containment, req[1])
-                RULES["flee"].apply(ctx, cfg.reynolds.flee, req[2])
+                RULES["obstacles"].apply(ctx, cfg.obstacles, req[0])
+                RULES["containment"].apply(ctx, cfg.containment, req[1])
+                RULES["flee"].apply(ctx, cfg.flee, req[2])
                 extra = prioritised_sum(req, cfg.reynolds.max_steer * cruise) if req.any() else None
                 d = couzin_direction(pos, vdir, head, L, nbr, cfg.couzin, couzin_noise[rows], dt, extra, cruise)
                 desired = d * cruise[:, None]
             else:
-                desired = vel + reynolds_steering(ctx, cfg.reynolds)
+                desired = vel + reynolds_steering(ctx, cfg)
                 st.goal_target[rows] = ctx.goal_target
                 st.wander[rows] = ctx.wander_state
             threat_dist = threat_yaw = None
             if pred_pos.shape[0]:
-                threat_dist, which = perceived_threat(pos, head, pred_pos, cos_half, cfg.reynolds.flee.rear_detection)
+                threat_dist, which = perceived_threat(pos, head, pred_pos, cos_half, cfg.flee.rear_detection)
                 to = pred_pos[np.maximum(which, 0)] - pos
                 threat_yaw = np.arctan2(to[:, 1], to[:, 0])
             point = getattr(g, "body", "swimmer") == "point"

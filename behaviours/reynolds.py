@@ -59,12 +59,14 @@ def reynolds_steering(ctx: RuleContext, cfg) -> np.ndarray:
     Parameters
     ----------
     ctx : RuleContext
-    cfg : behaviours.config.ReynoldsConfig
-        One sub-table per rule (its ``weight`` 0 switches it off) and the
-        budget ``max_steer`` in cruise speeds.
+    cfg : behaviours.config.BehaviourConfig
+        The species' resolved table: one parameter table per rule
+        (:meth:`~behaviours.config.BehaviourConfig.rule`; its ``weight`` 0
+        switches the rule off) and the budget ``reynolds.max_steer`` in
+        cruise speeds.
     """
     order = rule_order()
     req = np.zeros((len(order), ctx.n, 3))
     for r, name in enumerate(order):
-        RULES[name].apply(ctx, getattr(cfg, name), req[r])
-    return prioritised_sum(req, cfg.max_steer * ctx.cruise)
+        RULES[name].apply(ctx, cfg.rule(name), req[r])
+    return prioritised_sum(req, cfg.reynolds.max_steer * ctx.cruise)

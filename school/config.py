@@ -32,7 +32,7 @@ import numpy as np
 import tomli_w
 from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
-from behaviours.config import BehaviourConfig, cross_check
+from behaviours.config import BehaviourConfig, cross_check, move_old_keys
 
 from .errors import SchoolError, UnstableSettingError
 from .layout import layout_capacity
@@ -574,6 +574,9 @@ def parse_config(data: dict, file: str = "<config>") -> Scenario:
     Types are checked strictly, as TOML writes them: ``count = "5"``,
     ``count = 5.0`` and ``count = true`` are errors, an integer is accepted
     where a number is expected. NaN and infinite numbers are errors anywhere.
+    The old keys of the shared behaviour rules (``behaviour.reynolds.flee`` ...)
+    are read at their new place, each with a :class:`FutureWarning`
+    (:func:`behaviours.config.move_old_keys`).
 
     Raises
     ------
@@ -582,8 +585,13 @@ def parse_config(data: dict, file: str = "<config>") -> Scenario:
     """
     if not isinstance(data, dict):
         raise SchoolError(f"{file}: (top level): expected a table, got {_type_name(data)} (allowed: a TOML document)")
+    if "behaviour" in data:
+        behaviour, problems = move_old_keys(data["behaviour"], file)
+        data = {**data, "behaviour": behaviour}
+    else:
+        problems = []
     bad = _non_finite(data)
-    problems = [f"{file}: {_loc_key(p)}: {_get(data, p)!r} is not finite (allowed: a finite number)" for p in bad]
+    problems += [f"{file}: {_loc_key(p)}: {_get(data, p)!r} is not finite (allowed: a finite number)" for p in bad]
     try:
         # JSON mode: strict types as TOML has them, yet arrays fill tuples.
         text = json.dumps(data, default=_json_default, allow_nan=True)

@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import re
+import subprocess
+import sys
+import warnings
+from pathlib import Path
 
 import pytest
 import tomli_w
@@ -163,6 +168,8 @@ MALFORMED = [
     ("unknown obstacle key", _set(("world", "obstacles"), [{"radus": 1.0}]), "world.obstacles.0.radus",
      "did you mean 'radius'"),
     ("obstacle not a table", _set(("world", "obstacles"), [3]), "world.obstacles.0", 'kind = "sphere"'),
+    ("shared rule at old and new key", _set(("behaviour",), {"reynolds": {"flee": {}}, "flee": {}}),
+     "behaviour.reynolds.flee", "behaviour.flee"),
 ]
 
 
@@ -312,3 +319,80 @@ def test_docs_list_every_run_key():
     missing = [k for k in keys if f"`{k}`" not in text]
     assert not missing, missing
 
+
+# ---------------------------------------------------------------- renamed keys: the shared rules
+
+OLD_KEYS = {"model": "reynolds", "reynolds": {"flee": {"weight": 1.5}, "separation": {"weight": 2.5}},
+            "species": {"mackerel": {"reynolds": {"containment": {"margin": 2.0}}}}}
+NEW_KEYS = {"model": "reynolds", "reynolds": {"separation": {"weight": 2.5}}, "flee": {"weight": 1.5},
+            "species": {"mackerel": {"containment": {"margin": 2.0}}}}
+
+
+def _with_behaviour(table: dict) -> dict:
+    data = base()
+    data["behaviour"] = copy.deepcopy(table)
+    return data
+
+
+def test_new_shared_rule_keys():
+    """[behaviour.flee], [behaviour.obstacles], [behaviour.containment] (and per species) are read without a warning."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cfg = parse_config(_with_behaviour(NEW_KEYS), "new.toml")
+    b = cfg.behaviour
+    assert b.flee.weight == 1.5 and b.rule("flee") is b.flee and b.rule("separation").weight == 2.5
+    assert b.containment.margin == 3.0 and b.for_species("mackerel").containment.margin == 2.0
+    assert not {"flee", "obstacles", "containment"} & set(type(b.reynolds).model_fields)
+
+
+def test_old_shared_rule_keys_work_and_warn():
+    """The old keys behaviour[.species.<name>].reynolds.<rule> still work: moved to the new key, one
+    FutureWarning each naming both keys; the result equals the config written with the new keys."""
+    with pytest.warns(FutureWarning) as caught:
+        old = parse_config(_with_behaviour(OLD_KEYS), "old.toml")
+    assert [str(w.message) for w in caught] == [
+        "old.toml: behaviour.reynolds.flee: deprecated key, read as behaviour.flee (allowed: behaviour.flee)",
+        "old.toml: behaviour.species.mackerel.reynolds.containment: deprecated key, read as "
+        "behaviour.species.mackerel.containment (allowed: behaviour.species.mackerel.containment)",
+    ]
+    assert old == parse_config(_with_behaviour(NEW_KEYS), "new.toml")
+    assert "[behaviour.flee]" in old.to_toml() and "reynolds.flee" not in old.to_toml()
+
+
+def test_old_shared_rule_keys_in_the_engine_api():
+    """Behaviour(dict) reads an old key too (with the warning); old and new together are a SchoolError."""
+    from behaviours.engine import Behaviour
+
+    with pytest.warns(FutureWarning, match="behaviour.reynolds.obstacles: deprecated key, read as behaviour.obstacles"):
+        b = Behaviour({"model": "couzin", "reynolds": {"obstacles": {"weight": 0.5}}})
+    assert b.config.obstacles.weight == 0.5
+    with pytest.raises(SchoolError, match=r"behaviour\.reynolds\.flee: given together with behaviour\.flee"):
+        Behaviour({"reynolds": {"flee": {"weight": 1.0}}, "flee": {"weight": 2.0}})
+
+
+def test_old_and_new_shared_rule_key_is_one_error_line(write_toml, capsys):
+    """Both the old and the new key of a rule: exit 2 and exactly one line, naming both keys."""
+    data = _with_behaviour({"species": {"mackerel": {"reynolds": {"obstacles": {"weight": 1.0}},
+                                                     "obstacles": {"weight": 2.0}}}})
+    path = write_toml(data)
+    code, out, err = validate(path, capsys)
+    assert code == 2 and out == ""
+    (key, line), = problem_lines(err, str(path))
+    assert key == "behaviour.species.mackerel.reynolds.obstacles" and "behaviour.species.mackerel.obstacles" in line
+
+
+def test_old_shared_rule_key_through_the_installed_command(write_toml):
+    """`school validate` (the installed console script) accepts an old key and says once, on stderr,
+    which key to use now; --print shows the config under the new key."""
+    school = Path(sys.executable).with_name("school")
+    data = _with_behaviour({"model": "reynolds", "reynolds": {"obstacles": {"weight": 2.0}}})
+    path = write_toml(data)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
+    r = subprocess.run([str(school), "validate", str(path), "--print"], capture_output=True, text=True, env=env,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert f"{path}: ok:" in r.stdout and "[behaviour.obstacles]\nweight = 2.0\n" in r.stdout
+    warned = [line for line in r.stderr.splitlines() if "FutureWarning" in line]
+    assert len(warned) == 1, r.stderr
+    assert (f"{path}: behaviour.reynolds.obstacles: deprecated key, read as behaviour.obstacles "
+            "(allowed: behaviour.obstacles)") in warned[0]

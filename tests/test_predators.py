@@ -32,7 +32,7 @@ def config(seed: int, flee: bool = True) -> dict:
             "point": {"burst": 5.0},  # 15 BL/s: biology.md, flash expansion 10–20 BL/s
             "predator": {"target": "nearest", "cruise": 1.0, "sprint_speed": 3.0, "sprint_distance": 3.0,
                          "sprint_time": 1.5, "rest_time": 3.0, "stop": STOP},
-            "species": {} if flee else {"sprat": {"reynolds": {"flee": {"weight": 0.0}}, "arbiter": {"startle": 0.0}}},
+            "species": {} if flee else {"sprat": {"flee": {"weight": 0.0}, "arbiter": {"startle": 0.0}}},
         },
     }
 

@@ -180,8 +180,8 @@ def test_rules_read_the_scenario_world():
     assert centres.tolist() == [[2.0, 0.1, 0.0]] and radii.tolist() == [0.5]
     ctx = RuleContext(np.zeros((1, 3)), np.array([X]), np.array([X]), np.ones(1), np.ones(1), world=w)
     out = np.zeros((1, 3))
-    RULES["obstacles"].apply(ctx, cfg.behaviour.reynolds.obstacles, out)
+    RULES["obstacles"].apply(ctx, cfg.behaviour.obstacles, out)
     want = np.zeros((1, 3))
-    sphere_kernel(ctx.position, ctx.heading, ctx.length, cfg.behaviour.reynolds.obstacles.lookahead * ctx.cruise + 1.0,
-                  centres, radii, cfg.behaviour.reynolds.obstacles.margin, cfg.behaviour.reynolds.obstacles.weight * ctx.cruise, want)
+    sphere_kernel(ctx.position, ctx.heading, ctx.length, cfg.behaviour.obstacles.lookahead * ctx.cruise + 1.0,
+                  centres, radii, cfg.behaviour.obstacles.margin, cfg.behaviour.obstacles.weight * ctx.cruise, want)
     assert out[0, 1] < 0.0 and np.array_equal(out, want)  # sideways, away from the sphere's side

@@ -12,7 +12,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..viz.data import Obstacle, RunView
+from ..viz.data import RunView
+from ..world import Sphere
 
 
 FEW_FISH = 256  # up to this many fish a step is faster on one thread than paying numba's thread start-up
@@ -93,7 +94,7 @@ class LiveView(RunView):
         self.species = [LiveSpecies(m) for m in metas]
         self.n_frames = 1
         self.times = np.zeros(1)
-        self.obstacles = [Obstacle(tuple(map(float, c)), float(r)) for c, r in obstacles]
+        self.obstacles = [Sphere(center=tuple(map(float, c)), radius=float(r)) for c, r in obstacles]
         self.bounds = None if bounds is None else (np.asarray(bounds[0], float), np.asarray(bounds[1], float))
         self.extent = (np.asarray(extent[0], float), np.asarray(extent[1], float))
         self.longest = float(max(float(np.max(sp.length)) for sp in self.species))

@@ -6,7 +6,6 @@ Only the run file is read (``docs/run-file.md``); nothing is re-simulated.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -14,12 +13,6 @@ import numpy as np
 from ..errors import SchoolError
 
 BLOCK = 64  # frames read at once when scanning a whole run
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    center: tuple
-    radius: float
 
 
 def parse_frames(text: str | None, n_frames: int, path) -> range:
@@ -102,27 +95,27 @@ def drawable_species(run) -> list:
     return species
 
 
-class RunView:
-    """A run file opened for drawing.
+class OpenRun:
+    """A run file opened for reading, the base of the renderer's and the exporters' views.
 
     Parameters
     ----------
     run : str, Path or :class:`~school.io.reader.Run`
+        A path is opened here and closed by :meth:`close`; an open Run is used as is.
 
     Attributes
     ----------
     run : Run
     path : Path
     species : list of SpeciesData
-        Every particle group, prey and predators.
-    n_frames : int
-    times : ndarray (T,) s
-    centre : ndarray (T, 3) m
-        Mean position of the living prey (all fish when there is no prey).
-    radius : ndarray (T,) m
-        1.4 × the RMS distance of those fish from the centre, plus the longest body.
-    obstacles : list of Obstacle
-    bounds : (min (3,), max (3,)) or None
+        Every particle group in file order, prey and predators.
+    config : Scenario or None
+        The stored config; None when the run has none or it cannot be read (that loses only
+        what comes from it, as the obstacles; the frames stay readable).
+    obstacles : list of :data:`school.world.Obstacle`
+        The obstacles of the config's ``[world]``.
+
+    A subclass reads the rest in :meth:`_read`; if that fails, the file is closed.
     """
 
     def __init__(self, run):
@@ -130,15 +123,23 @@ class RunView:
         self.path = Path(self.run.path)
         try:
             self.species = drawable_species(self.run)
-            self.n_frames = int(self.run.n_frames)
-            if self.n_frames <= 0:
-                raise SchoolError(f"{self.path}: the run file holds no frames (allowed: a run with at least one frame)")
-            self.times = np.asarray(self.run.times, np.float64)
-            self._world()
-            self._track()
+            self.config = self._read_config()
+            self.obstacles = [] if self.config is None else list(self.config.world.obstacles)
+            self._read()
         except BaseException:
             self.close()
             raise
+
+    def _read_config(self):
+        if not self.run.config_text:
+            return None
+        try:
+            return self.run.config
+        except SchoolError:
+            return None
+
+    def _read(self) -> None:
+        """Read what the subclass needs (the file is open)."""
 
     def close(self) -> None:
         if self._own:
@@ -150,18 +151,34 @@ class RunView:
     def __exit__(self, *exc):
         self.close()
 
-    def _world(self) -> None:
-        self.obstacles: list[Obstacle] = []
-        self.bounds = None
-        if not self.run.config_text:
-            return
-        try:
-            world = self.run.config.world
-        except SchoolError:
-            return      # an unreadable config only loses obstacles and bounds; frames are still drawable
-        self.obstacles = [Obstacle(tuple(float(c) for c in o.center), float(o.radius)) for o in world.obstacles]
-        if world.bounds is not None:
-            self.bounds = (np.asarray(world.bounds.min, float), np.asarray(world.bounds.max, float))
+
+class RunView(OpenRun):
+    """A run file opened for drawing (:class:`OpenRun` and what the renderer needs).
+
+    Parameters
+    ----------
+    run : str, Path or :class:`~school.io.reader.Run`
+
+    Attributes
+    ----------
+    n_frames : int
+    times : ndarray (T,) s
+    centre : ndarray (T, 3) m
+        Mean position of the living prey (all fish when there is no prey).
+    radius : ndarray (T,) m
+        1.4 × the RMS distance of those fish from the centre, plus the longest body.
+    bounds : (min (3,), max (3,)) or None
+        The config's ``world.bounds``, m.
+    """
+
+    def _read(self) -> None:
+        self.n_frames = int(self.run.n_frames)
+        if self.n_frames <= 0:
+            raise SchoolError(f"{self.path}: the run file holds no frames (allowed: a run with at least one frame)")
+        self.times = np.asarray(self.run.times, np.float64)
+        b = None if self.config is None else self.config.world.bounds
+        self.bounds = None if b is None else (np.asarray(b.min, float), np.asarray(b.max, float))
+        self._track()
 
     def _track(self) -> None:
         prey = [sp for sp in self.species if sp.role == "prey"] or self.species
@@ -215,4 +232,4 @@ class RunView:
         return sp.backbone[i], np.asarray(sp.alive[i], bool)
 
 
-__all__ = ["RunView", "Obstacle", "parse_frames", "check_frame"]
+__all__ = ["OpenRun", "RunView", "parse_frames", "check_frame", "open_run_file", "drawable_species"]

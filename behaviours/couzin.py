@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .rules import offset
+
 __all__ = ["zonal_direction", "perturb", "limit_turn", "couzin_direction"]
 
 
@@ -38,23 +40,12 @@ def zonal_direction(pos, vdir, length, index, count, r_r, dr_o, dr_a):
         rr = r_r * L
         ro = (r_r + dr_o) * L
         ra = (r_r + dr_o + dr_a) * L
-        rx = 0.0
-        ry = 0.0
-        rz = 0.0
-        nr = 0
-        ox = 0.0
-        oy = 0.0
-        oz = 0.0
-        no = 0
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        na = 0
+        rx, ry, rz, nr = 0.0, 0.0, 0.0, 0  # repulsion zone: sum of −r̂, count
+        ox, oy, oz, no = 0.0, 0.0, 0.0, 0  # orientation zone: sum of v̂
+        ax, ay, az, na = 0.0, 0.0, 0.0, 0  # attraction zone: sum of r̂
         for k in range(count[i]):
             j = index[i, k]
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            dz = pos[j, 2] - pos[i, 2]
+            dx, dy, dz = offset(pos, j, pos, i)
             d = np.sqrt(dx * dx + dy * dy + dz * dz)
             if d == 0.0:
                 continue

@@ -24,13 +24,42 @@ from numba import njit, prange
 from .neighbours import NeighbourList
 
 __all__ = [
-    "RuleContext", "Rule", "RULES", "register",
+    "RuleContext", "Rule", "RULES", "register", "offset",
     "separation_kernel", "alignment_kernel", "cohesion_kernel", "flee_kernel", "perceived_threat",
     "sphere_kernel", "wall_kernel", "containment_kernel", "goal_kernel", "wander_update", "cruise_kernel",
 ]
 
 
 # --------------------------------------------------------------------------- helpers
+
+@njit(cache=True, inline="always")
+def offset(a, j, b, i):
+    """The vector ``a[j] − b[i]`` (three floats): from fish i of ``b`` (N, 3) to point j of ``a`` (M, 3)."""
+    return a[j, 0] - b[i, 0], a[j, 1] - b[i, 1], a[j, 2] - b[i, 2]
+
+
+@njit(cache=True, inline="always")
+def _near_sum(pos, vel, index, count, i, r2, relative):
+    """Sum over the neighbours of fish i closer than √r2 (rows nearest first, so the first one
+    farther ends it): of their offsets from i when ``relative``, else of their rows of ``vel``
+    (N, 3). Returns the three sums and the count."""
+    sx, sy, sz, c = 0.0, 0.0, 0.0, 0
+    for k in range(count[i]):
+        j = index[i, k]
+        dx, dy, dz = offset(pos, j, pos, i)
+        if dx * dx + dy * dy + dz * dz >= r2:
+            break
+        if relative:
+            sx += dx
+            sy += dy
+            sz += dz
+        else:
+            sx += vel[j, 0]
+            sy += vel[j, 1]
+            sz += vel[j, 2]
+        c += 1
+    return sx, sy, sz, c
+
 
 @njit(cache=True, inline="always")
 def _side(hx, hy, hz):
@@ -82,10 +111,7 @@ def separation_kernel(pos, length, index, count, radius, gain, cap, out):
         ay = 0.0
         az = 0.0
         for k in range(count[i]):
-            j = index[i, k]
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            dz = pos[j, 2] - pos[i, 2]
+            dx, dy, dz = offset(pos, index[i, k], pos, i)
             d = np.sqrt(dx * dx + dy * dy + dz * dz)
             if d >= r:
                 break
@@ -106,22 +132,7 @@ def alignment_kernel(pos, vel, length, index, count, radius, weight, out):
     """Add ``weight·(mean neighbour velocity − own velocity)`` over neighbours
     within ``radius·length``. vel (N, 3) m/s; out (N, 3) m/s."""
     for i in prange(pos.shape[0]):
-        r2 = (radius * length[i]) ** 2
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        c = 0
-        for k in range(count[i]):
-            j = index[i, k]
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            dz = pos[j, 2] - pos[i, 2]
-            if dx * dx + dy * dy + dz * dz >= r2:
-                break
-            sx += vel[j, 0]
-            sy += vel[j, 1]
-            sz += vel[j, 2]
-            c += 1
+        sx, sy, sz, c = _near_sum(pos, vel, index, count, i, (radius * length[i]) ** 2, False)
         if c > 0:
             out[i, 0] += weight * (sx / c - vel[i, 0])
             out[i, 1] += weight * (sy / c - vel[i, 1])
@@ -134,21 +145,7 @@ def cohesion_kernel(pos, length, index, count, radius, gain, out):
     push = (centroid − p)/R (magnitude ≤ 1). out (N, 3) m/s."""
     for i in prange(pos.shape[0]):
         r = radius * length[i]
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        c = 0
-        for k in range(count[i]):
-            j = index[i, k]
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            dz = pos[j, 2] - pos[i, 2]
-            if dx * dx + dy * dy + dz * dz >= r * r:
-                break
-            sx += dx
-            sy += dy
-            sz += dz
-            c += 1
+        sx, sy, sz, c = _near_sum(pos, pos, index, count, i, r * r, True)
         if c > 0:
             g = gain[i] / (c * r)
             out[i, 0] += g * sx
@@ -177,9 +174,7 @@ def perceived_threat(pos, heading, pred_pos, cos_half, rear):
     which = np.full(n, -1, np.int64)
     for i in prange(n):
         for p in range(pred_pos.shape[0]):
-            dx = pred_pos[p, 0] - pos[i, 0]
-            dy = pred_pos[p, 1] - pos[i, 1]
-            dz = pred_pos[p, 2] - pos[i, 2]
+            dx, dy, dz = offset(pred_pos, p, pos, i)
             d = np.sqrt(dx * dx + dy * dy + dz * dz)
             if heading[i, 0] * dx + heading[i, 1] * dy + heading[i, 2] * dz < cos_half * d:
                 d = d / rear
@@ -205,9 +200,7 @@ def flee_kernel(pos, vel, heading, length, pred_pos, pred_vel, radius, cos_half,
         ay = 0.0
         az = 0.0
         for p in range(pred_pos.shape[0]):
-            dx = pred_pos[p, 0] - pos[i, 0]
-            dy = pred_pos[p, 1] - pos[i, 1]
-            dz = pred_pos[p, 2] - pos[i, 2]
+            dx, dy, dz = offset(pred_pos, p, pos, i)
             d = np.sqrt(dx * dx + dy * dy + dz * dz)
             if d == 0.0:
                 continue
@@ -255,9 +248,7 @@ def sphere_kernel(pos, heading, length, reach, centres, radii, margin, gain, out
         az = 0.0
         for s in range(centres.shape[0]):
             rr = radii[s] + margin * length[i]
-            wx = centres[s, 0] - pos[i, 0]
-            wy = centres[s, 1] - pos[i, 1]
-            wz = centres[s, 2] - pos[i, 2]
+            wx, wy, wz = offset(centres, s, pos, i)
             w = np.sqrt(wx * wx + wy * wy + wz * wz)
             if w < rr:
                 if w > 0.0:

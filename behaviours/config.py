@@ -31,7 +31,7 @@ Example
 from __future__ import annotations
 
 import warnings
-from typing import Literal, Optional
+from typing import Annotated, Literal, Optional
 
 from pydantic import Field, model_validator
 
@@ -45,12 +45,17 @@ __all__ = [
     "cross_check",
 ]
 
+# Units as types, for the keys the rule tables share.
+Weight = Annotated[float, Field(ge=0.0, description="strength of the rule; 0 switches it off")]
+BL = Annotated[float, Field(gt=0.0, description="BL")]
+
+
 # --------------------------------------------------------------------------- rules of both models
 
 class Flee(Strict):
     """Steer away from predators within ``radius``; stronger when close and approaching."""
 
-    weight: float = Field(4.0, ge=0.0)
+    weight: Weight = 4.0
     radius: float = Field(8.0, gt=0.0, description="BL, detection radius")
     approach_gain: float = Field(1.0, ge=0.0, description="extra strength per cruise speed of closing speed")
     rear_detection: float = Field(0.5, gt=0.0, le=1.0, description="share of the radius for a predator in the blind sector")
@@ -59,7 +64,7 @@ class Flee(Strict):
 class Obstacles(Strict):
     """Look-ahead avoidance of the world's sphere obstacles and of the faces of its bounds."""
 
-    weight: float = Field(5.0, ge=0.0)
+    weight: Weight = 5.0
     lookahead: float = Field(1.5, gt=0.0, description="s of travel at cruise speed (plus one BL)")
     margin: float = Field(1.5, ge=0.0, description="BL of clearance of the centre of mass from surfaces (the head reaches ½ BL ahead)")
 
@@ -67,8 +72,8 @@ class Obstacles(Strict):
 class Containment(Strict):
     """Soft pull back inside the world bounds, growing over ``margin`` inside the edge."""
 
-    weight: float = Field(3.0, ge=0.0)
-    margin: float = Field(3.0, gt=0.0, description="BL")
+    weight: Weight = 3.0
+    margin: BL = 3.0
 
 
 # Rules of both models: their tables sit at the top of [behaviour] (once under [behaviour.reynolds]).
@@ -80,30 +85,30 @@ SHARED_RULES = ("flee", "obstacles", "containment")
 class Separation(Strict):
     """Steer away from neighbours closer than ``radius``: push Σ −r̂·(radius/d − 1), capped at ``cap``."""
 
-    weight: float = Field(2.0, ge=0.0)
-    radius: float = Field(1.5, gt=0.0, description="BL")
+    weight: Weight = 2.0
+    radius: BL = 1.5
     cap: float = Field(3.0, gt=0.0, description="largest push, in weights")
 
 
 class Alignment(Strict):
     """Match the mean velocity of neighbours within ``radius``."""
 
-    weight: float = Field(1.0, ge=0.0)
-    radius: float = Field(2.5, gt=0.0, description="BL")
+    weight: Weight = 1.0
+    radius: BL = 2.5
 
 
 class Cohesion(Strict):
     """Steer toward the centroid of neighbours within ``radius``."""
 
-    weight: float = Field(0.8, ge=0.0)
-    radius: float = Field(5.0, gt=0.0, description="BL")
+    weight: Weight = 0.8
+    radius: BL = 5.0
 
 
 class Goal(Strict):
     """Follow ``waypoints`` (m) in order; each fish moves on once it is within
     ``arrive`` m of its waypoint or has passed it."""
 
-    weight: float = Field(0.6, ge=0.0)
+    weight: Weight = 0.6
     waypoints: list[Vec3] = Field(default_factory=list, description="m")
     loop: bool = True
     arrive: float = Field(1.0, gt=0.0, description="m")
@@ -112,7 +117,7 @@ class Goal(Strict):
 class Wander(Strict):
     """Smooth random steering: an Ornstein–Uhlenbeck vector of correlation ``time``."""
 
-    weight: float = Field(0.3, ge=0.0)
+    weight: Weight = 0.3
     time: float = Field(2.0, gt=0.0, description="s")
     vertical: float = Field(0.3, ge=0.0, le=1.0, description="share of the noise in z")
 
@@ -120,7 +125,7 @@ class Wander(Strict):
 class Cruise(Strict):
     """Pull the speed toward the fish's preferred cruising speed (``arbiter.speed``)."""
 
-    weight: float = Field(1.0, ge=0.0)
+    weight: Weight = 1.0
 
 
 class ReynoldsConfig(Strict):

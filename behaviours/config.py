@@ -2,13 +2,20 @@
 
 Lengths are in body lengths (BL) of the fish that applies the rule, speeds
 in BL/s, angles in degrees, times in seconds, unless a name or description
-says otherwise. The geometry the rules avoid (bounds and sphere obstacles)
-is the scenario's ``[world]`` table, in metres (:meth:`World.from_scenario`).
+says otherwise. The geometry the rules avoid (bounds and obstacles) is the
+scenario's ``[world]`` table, in metres (:class:`school.world.World`).
+
+The rules both models use, ``flee``, ``obstacles`` and ``containment``,
+have their own tables ``[behaviour.flee]``, ``[behaviour.obstacles]``,
+``[behaviour.containment]``. Their old place under ``[behaviour.reynolds]``
+is still read, with a :class:`FutureWarning` naming the new key; giving
+both is an error.
 
 A species may get its own parameters under ``[behaviour.species.<name>]``
 (:class:`SpeciesBehaviour`) with the keys ``model``, ``reynolds``,
-``couzin``, ``arbiter``, ``predator``, ``point``; the keys it sets override
-the global ones, key by key (:meth:`BehaviourConfig.for_species`).
+``couzin``, ``flee``, ``obstacles``, ``containment``, ``arbiter``,
+``predator``, ``point``; the keys it sets override the global ones, key by
+key (:meth:`BehaviourConfig.for_species`).
 
 Example
 -------
@@ -23,148 +30,110 @@ Example
 
 from __future__ import annotations
 
-from typing import Literal, Optional
+import warnings
+from typing import Annotated, Literal, Optional
 
-from pydantic import ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
+from school.errors import SchoolError
 from school.species import Strict
+from school.world import Vec3
 
 __all__ = [
-    "BehaviourConfig", "SpeciesBehaviour", "PointAgent", "World", "Sphere", "Box",
-    "ReynoldsConfig", "CouzinConfig", "ArbiterConfig", "PredatorConfig", "NeighbourConfig",
+    "BehaviourConfig", "SpeciesBehaviour", "PointAgent", "ReynoldsConfig", "CouzinConfig", "ArbiterConfig",
+    "PredatorConfig", "NeighbourConfig", "Flee", "Obstacles", "Containment", "SHARED_RULES", "move_old_keys",
     "cross_check",
 ]
 
-Vec3 = tuple[float, float, float]
+# Units as types, for the keys the rule tables share.
+Weight = Annotated[float, Field(ge=0.0, description="strength of the rule; 0 switches it off")]
+BL = Annotated[float, Field(gt=0.0, description="BL")]
 
 
-class _Table(Strict):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+# --------------------------------------------------------------------------- rules of both models
 
-
-# --------------------------------------------------------------------------- world
-
-class Sphere(_Table):
-    """A spherical obstacle, avoided by look-ahead."""
-
-    centre: Vec3 = Field(description="m")
-    radius: float = Field(gt=0.0, description="m")
-
-
-class Box(_Table):
-    """An axis-aligned box, m: ``min`` and ``max`` corners."""
-
-    min: Vec3
-    max: Vec3
-
-    @model_validator(mode="after")
-    def _order(self) -> "Box":
-        if any(a >= b for a, b in zip(self.min, self.max)):
-            raise ValueError("box: every min must be below its max")
-        return self
-
-
-class World(_Table):
-    """Scene geometry the rules see, m.
-
-    ``bounds``: the world box. The containment rule pulls fish back inside
-    it, and the obstacles rule avoids its faces as walls, by look-ahead.
-    ``spheres``: spherical obstacles (obstacles rule).
-    """
-
-    bounds: Optional[Box] = None
-    spheres: list[Sphere] = Field(default_factory=list)
-
-    @classmethod
-    def from_scenario(cls, world) -> "World":
-        """The geometry of a scenario's ``[world]`` table (``school.config.WorldConfig``)."""
-        if world is None:
-            return cls()
-        if isinstance(world, World):
-            return world
-        b = getattr(world, "bounds", None)
-        return cls(bounds=None if b is None else Box(min=tuple(b.min), max=tuple(b.max)),
-                   spheres=[Sphere(centre=tuple(o.center), radius=o.radius)
-                            for o in getattr(world, "obstacles", []) if o.kind == "sphere"])
-
-
-# --------------------------------------------------------------------------- rules
-
-class Separation(_Table):
-    """Steer away from neighbours closer than ``radius``: push Σ −r̂·(radius/d − 1), capped at ``cap``."""
-
-    weight: float = Field(2.0, ge=0.0)
-    radius: float = Field(1.5, gt=0.0, description="BL")
-    cap: float = Field(3.0, gt=0.0, description="largest push, in weights")
-
-
-class Alignment(_Table):
-    """Match the mean velocity of neighbours within ``radius``."""
-
-    weight: float = Field(1.0, ge=0.0)
-    radius: float = Field(2.5, gt=0.0, description="BL")
-
-
-class Cohesion(_Table):
-    """Steer toward the centroid of neighbours within ``radius``."""
-
-    weight: float = Field(0.8, ge=0.0)
-    radius: float = Field(5.0, gt=0.0, description="BL")
-
-
-class Flee(_Table):
+class Flee(Strict):
     """Steer away from predators within ``radius``; stronger when close and approaching."""
 
-    weight: float = Field(4.0, ge=0.0)
+    weight: Weight = 4.0
     radius: float = Field(8.0, gt=0.0, description="BL, detection radius")
     approach_gain: float = Field(1.0, ge=0.0, description="extra strength per cruise speed of closing speed")
     rear_detection: float = Field(0.5, gt=0.0, le=1.0, description="share of the radius for a predator in the blind sector")
 
 
-class Obstacles(_Table):
+class Obstacles(Strict):
     """Look-ahead avoidance of the world's sphere obstacles and of the faces of its bounds."""
 
-    weight: float = Field(5.0, ge=0.0)
+    weight: Weight = 5.0
     lookahead: float = Field(1.5, gt=0.0, description="s of travel at cruise speed (plus one BL)")
     margin: float = Field(1.5, ge=0.0, description="BL of clearance of the centre of mass from surfaces (the head reaches ½ BL ahead)")
 
 
-class Containment(_Table):
+class Containment(Strict):
     """Soft pull back inside the world bounds, growing over ``margin`` inside the edge."""
 
-    weight: float = Field(3.0, ge=0.0)
-    margin: float = Field(3.0, gt=0.0, description="BL")
+    weight: Weight = 3.0
+    margin: BL = 3.0
 
 
-class Goal(_Table):
+# Rules of both models: their tables sit at the top of [behaviour] (once under [behaviour.reynolds]).
+SHARED_RULES = ("flee", "obstacles", "containment")
+
+
+# --------------------------------------------------------------------------- reynolds rules
+
+class Separation(Strict):
+    """Steer away from neighbours closer than ``radius``: push Σ −r̂·(radius/d − 1), capped at ``cap``."""
+
+    weight: Weight = 2.0
+    radius: BL = 1.5
+    cap: float = Field(3.0, gt=0.0, description="largest push, in weights")
+
+
+class Alignment(Strict):
+    """Match the mean velocity of neighbours within ``radius``."""
+
+    weight: Weight = 1.0
+    radius: BL = 2.5
+
+
+class Cohesion(Strict):
+    """Steer toward the centroid of neighbours within ``radius``."""
+
+    weight: Weight = 0.8
+    radius: BL = 5.0
+
+
+class Goal(Strict):
     """Follow ``waypoints`` (m) in order; each fish moves on once it is within
     ``arrive`` m of its waypoint or has passed it."""
 
-    weight: float = Field(0.6, ge=0.0)
+    weight: Weight = 0.6
     waypoints: list[Vec3] = Field(default_factory=list, description="m")
     loop: bool = True
     arrive: float = Field(1.0, gt=0.0, description="m")
 
 
-class Wander(_Table):
+class Wander(Strict):
     """Smooth random steering: an Ornstein–Uhlenbeck vector of correlation ``time``."""
 
-    weight: float = Field(0.3, ge=0.0)
+    weight: Weight = 0.3
     time: float = Field(2.0, gt=0.0, description="s")
     vertical: float = Field(0.3, ge=0.0, le=1.0, description="share of the noise in z")
 
 
-class Cruise(_Table):
+class Cruise(Strict):
     """Pull the speed toward the fish's preferred cruising speed (``arbiter.speed``)."""
 
-    weight: float = Field(1.0, ge=0.0)
+    weight: Weight = 1.0
 
 
-class ReynoldsConfig(_Table):
+class ReynoldsConfig(Strict):
     """Reynolds 1987 rule set: prioritised sum, budget ``max_steer`` cruise speeds.
 
     Priority (registry order): obstacles, containment, flee, separation >
-    alignment, cruise > cohesion, goal, wander.
+    alignment, cruise > cohesion, goal, wander. The tables of obstacles,
+    containment and flee are the shared ones of :class:`BehaviourConfig`.
     """
 
     field_of_view: float = Field(300.0, gt=0.0, le=360.0, description="deg")
@@ -173,15 +142,12 @@ class ReynoldsConfig(_Table):
     separation: Separation = Field(default_factory=Separation)
     alignment: Alignment = Field(default_factory=Alignment)
     cohesion: Cohesion = Field(default_factory=Cohesion)
-    flee: Flee = Field(default_factory=Flee)
-    obstacles: Obstacles = Field(default_factory=Obstacles)
-    containment: Containment = Field(default_factory=Containment)
     goal: Goal = Field(default_factory=Goal)
     wander: Wander = Field(default_factory=Wander)
     cruise: Cruise = Field(default_factory=Cruise)
 
 
-class CouzinConfig(_Table):
+class CouzinConfig(Strict):
     """Couzin et al. 2002 zonal model (contract keys). Lengths in BL.
 
     Defaults are the paper's parameters (r_r = 1, α = 270°, θ = 40°/s,
@@ -196,7 +162,7 @@ class CouzinConfig(_Table):
     noise: float = Field(0.05, ge=0.0, description="σ, rad")
 
 
-class ArbiterConfig(_Table):
+class ArbiterConfig(Strict):
     """Desired velocity → body command (steady / turn / rapid start)."""
 
     speed: float = Field(2.0, gt=0.0, description="preferred cruising speed, BL/s (swimmers; point agents use species.speed)")
@@ -225,7 +191,7 @@ class ArbiterConfig(_Table):
         return self
 
 
-class PredatorConfig(_Table):
+class PredatorConfig(Strict):
     """Pursuit by ``role = "predator"`` species. Lengths in predator BL."""
 
     target: Literal["nearest", "isolated", "centre"] = "nearest"
@@ -241,7 +207,7 @@ class PredatorConfig(_Table):
     stop: Optional[float] = Field(None, ge=0.0, description="s: hunting stops (the predator cruises on)")
 
 
-class NeighbourConfig(_Table):
+class NeighbourConfig(Strict):
     k_max: int = Field(32, ge=1, le=4096, description="initial neighbour buffer per fish (grows on overflow)")
 
 
@@ -250,18 +216,21 @@ class NeighbourConfig(_Table):
 Model = Literal["none", "reynolds", "couzin"]
 
 
-class SpeciesBehaviour(_Table):
+class SpeciesBehaviour(Strict):
     """Per-species ``behaviour`` sub-table: the keys set here override the global table."""
 
     model: Optional[Model] = None
     reynolds: Optional[ReynoldsConfig] = None
     couzin: Optional[CouzinConfig] = None
+    flee: Optional[Flee] = None
+    obstacles: Optional[Obstacles] = None
+    containment: Optional[Containment] = None
     arbiter: Optional[ArbiterConfig] = None
     predator: Optional[PredatorConfig] = None
     point: Optional[PointAgent] = None
 
 
-class PointAgent(_Table):
+class PointAgent(Strict):
     """``body = "point"`` species: constant-speed agents with a turning-rate limit.
 
     Their cruising speed is ``species.speed`` (else ``species.initial.speed``),
@@ -282,12 +251,66 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
-class BehaviourConfig(_Table):
+def _move_shared_rules(table: dict, prefix: str, where: str) -> tuple[dict, list[str]]:
+    """``table`` with ``<prefix>.reynolds.<rule>`` of each shared rule moved to ``<prefix>.<rule>``
+    (the input is not changed); and one problem line per rule given at both places."""
+    rey = table.get("reynolds")
+    if not isinstance(rey, dict) or not any(k in rey for k in SHARED_RULES):
+        return table, []
+    table, rey = dict(table), dict(rey)
+    problems = []
+    for k in (k for k in SHARED_RULES if k in rey):
+        old, new = f"{prefix}.reynolds.{k}", f"{prefix}.{k}"
+        value = rey.pop(k)
+        if k in table:  # reported here, and dropped so that nothing else reports it
+            problems.append(f"{where}{old}: given together with {new}, its new name (allowed: only {new})")
+            continue
+        table[k] = value
+        # FutureWarning: shown to CLI users by default, and once for the same message.
+        warnings.warn(f"{where}{old}: deprecated key, read as {new} (allowed: {new})", FutureWarning, stacklevel=3)
+    if rey:
+        table["reynolds"] = rey
+    else:  # as if never written: an empty override would still count as set
+        del table["reynolds"]
+    return table, problems
+
+
+def move_old_keys(table, file: str | None = None) -> tuple[object, list[str]]:
+    """Read the shared rules' old keys ``behaviour[.species.<name>].reynolds.<rule>`` at their new place.
+
+    Parameters
+    ----------
+    table : the raw ``[behaviour]`` table (parsed TOML); anything but a dict is returned as is.
+    file : name for the messages.
+
+    Returns
+    -------
+    table : the table with every old key moved (the input is not changed); each move warns
+        with a :class:`FutureWarning` naming the old and the new key.
+    problems : one ``FILE: key: problem (allowed: ...)`` line per rule given at both places.
+    """
+    if not isinstance(table, dict):
+        return table, []
+    where = f"{file}: " if file else ""
+    table, problems = _move_shared_rules(table, "behaviour", where)
+    species = table.get("species")
+    if isinstance(species, dict):
+        moved = {}
+        for name, own in species.items():
+            moved[name], more = _move_shared_rules(own, f"behaviour.species.{name}", where) \
+                if isinstance(own, dict) else (own, [])
+            problems += more
+        table = {**table, "species": moved}
+    return table, problems
+
+
+class BehaviourConfig(Strict):
     """The ``[behaviour]`` table.
 
     ``model``: ``"none"`` leaves commands to the script, ``"reynolds"`` or ``"couzin"``.
     ``rate``: Hz at which behaviour updates (≤ physics rate; a reaction time).
     ``species``: per-species overrides, ``[behaviour.species.<name>]``.
+    ``flee``, ``obstacles``, ``containment``: the rules both models use (:data:`SHARED_RULES`).
     """
 
     model: Model = "none"
@@ -295,10 +318,31 @@ class BehaviourConfig(_Table):
     neighbours: NeighbourConfig = Field(default_factory=NeighbourConfig)
     reynolds: ReynoldsConfig = Field(default_factory=ReynoldsConfig)
     couzin: CouzinConfig = Field(default_factory=CouzinConfig)
+    flee: Flee = Field(default_factory=Flee)
+    obstacles: Obstacles = Field(default_factory=Obstacles)
+    containment: Containment = Field(default_factory=Containment)
     arbiter: ArbiterConfig = Field(default_factory=ArbiterConfig)
     predator: PredatorConfig = Field(default_factory=PredatorConfig)
     point: PointAgent = Field(default_factory=PointAgent)
     species: dict[str, SpeciesBehaviour] = Field(default_factory=dict)
+
+    @classmethod
+    def from_table(cls, table: dict) -> "BehaviourConfig":
+        """Validate a raw ``[behaviour]`` table, old keys included (:func:`move_old_keys`).
+
+        Raises
+        ------
+        SchoolError
+            When a shared rule is given at its old and its new place.
+        """
+        table, problems = move_old_keys(table)
+        if problems:
+            raise SchoolError("\n".join(problems))
+        return cls.model_validate(table)
+
+    def rule(self, name: str):
+        """The parameter table of rule ``name``: a shared rule's own table, else ``reynolds.<name>``."""
+        return getattr(self, name) if name in SHARED_RULES else getattr(self.reynolds, name)
 
     def for_species(self, name: str) -> "BehaviourConfig":
         """This table with ``[behaviour.species.<name>]`` laid over it (``species`` emptied)."""
@@ -319,9 +363,7 @@ def cross_check(scenario, file: str) -> list[str]:
 
     ``FILE: key: problem (allowed: ...)``, as :func:`school.config.parse_config` reports them.
     """
-    b = getattr(scenario, "behaviour", None)
-    if not isinstance(b, BehaviourConfig):
-        return []
+    b = scenario.behaviour
     names = [s.name for s in scenario.species]
     out = []
     for name in b.species:

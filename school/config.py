@@ -32,26 +32,13 @@ import numpy as np
 import tomli_w
 from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
+from behaviours.config import BehaviourConfig, cross_check, move_old_keys
+
 from .errors import SchoolError, UnstableSettingError
+from .layout import layout_capacity
+from .simulation import max_dt
 from .species import Body, Strict
-
-try:  # the behaviour engineer's [behaviour] schema, when it exists
-    from behaviours.config import BehaviourConfig  # type: ignore
-except ImportError:  # pragma: no cover - shim until behaviours/config.py lands
-
-    class BehaviourConfig(Strict):
-        """The ``[behaviour]`` table: only ``model = "none"`` exists so far."""
-
-        model: Literal["none"] = "none"
-
-
-try:
-    from behaviours.config import SpeciesBehaviour  # type: ignore
-except ImportError:  # pragma: no cover
-    SpeciesBehaviour = None
-
-
-Vec3 = tuple[float, float, float]
+from .world import OBSTACLE_KINDS, Obstacle, Vec3, World
 
 LAYOUTS = ("line", "grid", "box", "sphere", "disc")
 COMMANDS = ("steady", "turn", "rapid_start", "climb")
@@ -70,35 +57,6 @@ class SimulationConfig(Strict):
     checkpoint_interval: float = Field(1.0, gt=0.0, le=1.0e7, description="s of simulated time between checkpoints")
     compression: int = Field(0, ge=0, le=9, description="gzip level of the recorded frames; 0: none (gzip saves ~25 % "
                                                          "of the file and costs ~40 % of a step at 10k fish)")
-
-
-class Bounds(Strict):
-    """Soft box ``min``..``max`` (m), for the behaviour layer's wall avoidance."""
-
-    min: Vec3
-    max: Vec3
-
-    @model_validator(mode="after")
-    def _order(self) -> "Bounds":
-        if any(a >= b for a, b in zip(self.min, self.max)):
-            raise ValueError("min must be below max on every axis (allowed: min < max)")
-        return self
-
-
-class Obstacle(Strict):
-    """A solid obstacle; only spheres so far."""
-
-    kind: Literal["sphere"] = "sphere"
-    center: Vec3 = (0.0, 0.0, 0.0)
-    radius: float = Field(1.0, gt=0.0, le=1.0e4, description="m")
-
-
-class WorldConfig(Strict):
-    """``[world]``: the water and what is in it."""
-
-    water_density: float = Field(1000.0, ge=0.0, le=5000.0, description="kg/m³; 0 = no fluid (a physics check)")
-    bounds: Optional[Bounds] = None
-    obstacles: list[Obstacle] = Field(default_factory=list)
 
 
 class Initial(Strict):
@@ -214,7 +172,7 @@ class Scenario(Strict):
     """A whole scenario file."""
 
     simulation: SimulationConfig = Field(default_factory=SimulationConfig)
-    world: WorldConfig = Field(default_factory=WorldConfig)
+    world: World = Field(default_factory=World)
     species: list[Species] = Field(min_length=1)
     behaviour: BehaviourConfig = Field(default_factory=BehaviourConfig)
     script: list[ScriptEntry] = Field(default_factory=list)
@@ -319,7 +277,14 @@ def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...], file: st
 
 
 def _loc_key(loc: tuple) -> str:
-    return ".".join(str(p) for p in loc)
+    """The dotted key of an error location, as the file spells it."""
+    return ".".join(str(p) for p in _public(loc))
+
+
+def _public(loc: tuple) -> tuple:
+    """``loc`` without the obstacle kinds pydantic inserts (``world.obstacles.0.sphere.radius`` is
+    ``world.obstacles.0.radius`` in the file)."""
+    return tuple(p for i, p in enumerate(loc) if not (p in OBSTACLE_KINDS and _walk(loc[:i])[1] == Obstacle))
 
 
 def _strip_optional(ann):
@@ -336,6 +301,9 @@ def _walk(loc: tuple) -> tuple[Any, Any]:
     holder = None
     for part in loc:
         ann = _strip_optional(ann)
+        if ann == Obstacle and part in OBSTACLE_KINDS:  # the kind pydantic chose goes before its keys
+            ann = OBSTACLE_KINDS[part]
+            continue
         origin = typing.get_origin(ann)
         if isinstance(part, int):
             if origin in (list, tuple):
@@ -401,6 +369,9 @@ def _allowed_of(loc: tuple) -> str:
     _, ann = _walk(loc)
     if ann is None:
         return "see docs/config.md"
+    if ann == Obstacle:
+        return "; ".join(f'a table with kind = "{k}" and keys {", ".join(c.model_fields)}'
+                         for k, c in OBSTACLE_KINDS.items())
     if typing.get_origin(ann) is Literal:
         return ", ".join(str(c) for c in typing.get_args(ann))
     if isinstance(ann, type) and issubclass(ann, BaseModel):
@@ -444,6 +415,11 @@ def _describe(err: dict, file: str) -> str:
     if kind == "too_long" and ctx.get("field_type") == "Tuple":
         n = ctx.get("max_length")
         return f"{file}: {key}: expected {n} numbers, got {ctx.get('actual_length')} (allowed: an array of {n} numbers)"
+    if kind == "union_tag_invalid":  # an obstacle of unknown kind
+        return (f"{file}: {key}.kind: {inp.get('kind')!r} is not one of the choices "
+                f"(allowed: {', '.join(OBSTACLE_KINDS)})")
+    if kind == "union_tag_not_found":
+        return f"{file}: {key}: expected a table, got {_type_name(inp)} {inp!r} (allowed: {_allowed_of(loc)})"
     if kind == "literal_error":
         return f"{file}: {key}: {inp!r} is not one of the choices (allowed: {_allowed_of(loc)})"
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
@@ -488,7 +464,7 @@ def _non_finite(data: Any, loc: tuple = ()) -> list[tuple]:
 def _messages(exc: ValidationError, file: str, skip: set = frozenset()) -> list[str]:
     out: list[str] = []
     for err in exc.errors():
-        if tuple(err["loc"]) in skip:
+        if _public(tuple(err["loc"])) in skip:
             continue
         line = _describe(err, file)
         if line not in out:
@@ -499,37 +475,7 @@ def _messages(exc: ValidationError, file: str, skip: set = frozenset()) -> list[
 # ---------------------------------------------------------------- cross-field checks
 
 
-def body_reach(body: Body) -> float:
-    """Largest distance from the centre of mass to the body surface, in L (straight body)."""
-    from .body import build_tables
-
-    t = build_tables(body)
-    hw = max(body.profile.half_width) * body.profile.width_scale
-    return float(np.max(np.abs(t.rest[:, 0]))) + hw
-
-
-def min_separation(sp: Species) -> float:
-    """Centre-to-centre distance (m) the 3-D layouts keep between fish so that no two overlap.
-
-    Parallel fish (a fixed heading) need one longest body length; fish facing
-    random directions need twice the reach from the centre of mass.
-    """
-    lmax = sp.length * (1.0 + sp.length_jitter)
-    if sp.initial.heading == "random":
-        return 2.0 * body_reach(sp) * lmax
-    return lmax
-
-
-def abreast_width(sp: Species) -> float:
-    """Width (m) a fish sweeps side to side: 2·(tail half-amplitude + half-width), longest fish."""
-    lmax = sp.length * (1.0 + sp.length_jitter)
-    hw = max(sp.profile.half_width) * sp.profile.width_scale
-    return 2.0 * (sp.amplitude + hw) * lmax
-
-
 def _cross_checks(cfg: Scenario, file: str) -> list[str]:
-    from .scenario import layout_capacity  # late: scenario imports this module
-
     out: list[str] = []
     sim = cfg.simulation
     if sim.frame_rate > 1.0 / sim.dt * (1 + 1e-12):
@@ -542,33 +488,27 @@ def _cross_checks(cfg: Scenario, file: str) -> list[str]:
         if names.index(s.name) != i:
             out.append(f"{file}: species.{i}.name: {s.name!r} is used by species {names.index(s.name)} (allowed: a new name)")
     # stability of dt, per species (the simulation's own limit)
-    try:
-        from .simulation import Simulation  # noqa: F401
-        from .simulation import max_dt
-    except ImportError:  # pragma: no cover - before the physics lands
-        max_dt = None
-    if max_dt is not None:
-        for i, s in enumerate(cfg.species):
-            if s.body != "swimmer" or s.count == 0:
-                continue
-            lmin = s.length * (1.0 - s.length_jitter)
-            try:
-                with np.errstate(all="ignore"):
-                    body = s.body_model()
-                    limit = min(max_dt(body, lmin, cfg.world.water_density),
-                                max_dt(body, s.length * (1 + s.length_jitter), cfg.world.water_density))
-            except (ValueError, ArithmeticError, UnstableSettingError) as exc:
-                out.append(f"{file}: species.{i}: {exc} (allowed: see docs/config.md)")
-                continue
-            if not (math.isfinite(limit) and limit > 0):  # e.g. a length so small its mass underflows
-                out.append(f"{file}: species.{i}.length: {s.length:g} m gives no stable dt (limit {limit}) "
-                           "(allowed: a body with finite, non-zero mass; see docs/config.md)")
-                continue
-            if sim.dt > limit:
-                out.append(
-                    f"{file}: simulation.dt: {sim.dt:g} s is above the stable limit {limit:.4g} s of species "
-                    f"{s.name!r} (allowed: <= {limit:.4g})"
-                )
+    for i, s in enumerate(cfg.species):
+        if s.body != "swimmer" or s.count == 0:
+            continue
+        lmin = s.length * (1.0 - s.length_jitter)
+        try:
+            with np.errstate(all="ignore"):
+                body = s.body_model()
+                limit = min(max_dt(body, lmin, cfg.world.water_density),
+                            max_dt(body, s.length * (1 + s.length_jitter), cfg.world.water_density))
+        except (ValueError, ArithmeticError, UnstableSettingError) as exc:
+            out.append(f"{file}: species.{i}: {exc} (allowed: see docs/config.md)")
+            continue
+        if not (math.isfinite(limit) and limit > 0):  # e.g. a length so small its mass underflows
+            out.append(f"{file}: species.{i}.length: {s.length:g} m gives no stable dt (limit {limit}) "
+                       "(allowed: a body with finite, non-zero mass; see docs/config.md)")
+            continue
+        if sim.dt > limit:
+            out.append(
+                f"{file}: simulation.dt: {sim.dt:g} s is above the stable limit {limit:.4g} s of species "
+                f"{s.name!r} (allowed: <= {limit:.4g})"
+            )
     for i, s in enumerate(cfg.species):
         ini = s.initial
         if ini.heading != "random":
@@ -621,8 +561,6 @@ def _cross_checks(cfg: Scenario, file: str) -> list[str]:
                     f"{file}: script.{j}.angle: climb of {e.angle:g} deg is steeper than climb.max_pitch of "
                     f"{sp.name!r} (allowed: |angle| <= {sp.climb.max_pitch:g})"
                 )
-    from behaviours.config import cross_check  # late: behaviours imports school
-
     out += cross_check(cfg, file)
     return out
 
@@ -636,6 +574,9 @@ def parse_config(data: dict, file: str = "<config>") -> Scenario:
     Types are checked strictly, as TOML writes them: ``count = "5"``,
     ``count = 5.0`` and ``count = true`` are errors, an integer is accepted
     where a number is expected. NaN and infinite numbers are errors anywhere.
+    The old keys of the shared behaviour rules (``behaviour.reynolds.flee`` ...)
+    are read at their new place, each with a :class:`FutureWarning`
+    (:func:`behaviours.config.move_old_keys`).
 
     Raises
     ------
@@ -644,8 +585,13 @@ def parse_config(data: dict, file: str = "<config>") -> Scenario:
     """
     if not isinstance(data, dict):
         raise SchoolError(f"{file}: (top level): expected a table, got {_type_name(data)} (allowed: a TOML document)")
+    if "behaviour" in data:
+        behaviour, problems = move_old_keys(data["behaviour"], file)
+        data = {**data, "behaviour": behaviour}
+    else:
+        problems = []
     bad = _non_finite(data)
-    problems = [f"{file}: {_loc_key(p)}: {_get(data, p)!r} is not finite (allowed: a finite number)" for p in bad]
+    problems += [f"{file}: {_loc_key(p)}: {_get(data, p)!r} is not finite (allowed: a finite number)" for p in bad]
     try:
         # JSON mode: strict types as TOML has them, yet arrays fill tuples.
         text = json.dumps(data, default=_json_default, allow_nan=True)
@@ -719,7 +665,6 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), s
 
 
 __all__ = [
-    "Scenario", "SimulationConfig", "WorldConfig", "Bounds", "Obstacle", "Species", "Initial", "ScriptEntry",
-    "BehaviourConfig", "load_config", "parse_config", "apply_overrides", "read_toml", "min_separation",
-    "abreast_width", "body_reach", "LAYOUTS", "COMMANDS",
+    "Scenario", "SimulationConfig", "Species", "Initial", "ScriptEntry", "load_config", "parse_config",
+    "apply_overrides", "read_toml", "LAYOUTS", "COMMANDS",
 ]

@@ -18,10 +18,17 @@ from typing import Any
 
 import numpy as np
 
+from behaviours.engine import Behaviour
+from behaviours.observables import recorders
+
 from .commands import RAPID_START, STEADY, TURN
 from .config import Scenario, ScriptEntry, Species
 from .errors import SchoolError
+from .io.checkpoint import rng_state, set_rng_state
 from .layout import initial_headings, initial_lengths, layout_positions
+from .points import PointGroup
+from .recording import Recording
+from .simulation import Simulation
 
 # ---------------------------------------------------------------- script engine
 
@@ -237,35 +244,27 @@ class Stage:
 
     def recording(self, path, *, flush_seconds: float = 0.5, checkpoints: bool = True, metas=None):
         """A :class:`school.recording.Recording` of this stage into the run file ``path`` (created)."""
-        from .recording import Recording
-
         return Recording(self, path, flush_seconds=flush_seconds, checkpoints=checkpoints, metas=metas)
 
     def observables(self) -> dict:
         """Per-frame observables of every group: name → ``f(group) -> float``, the recorder's hook:
         the school measures of ``behaviours.observables.recorders`` (mean speed, polarization, …)."""
-        from behaviours.observables import recorders
-
         return recorders()
 
     # -- checkpoint ------------------------------------------------------
     def state_dict(self) -> dict[str, np.ndarray]:
         """Full double-precision state: simulation, script, behaviour and RNG."""
-        from .io.checkpoint import rng_state
-
         d = {f"sim/{k}": np.asarray(v) for k, v in self.sim.state_dict().items()}
         d.update({f"script/{k}": v for k, v in self.script.state_dict().items()})
-        if self.behaviour is not None and hasattr(self.behaviour, "state_dict"):
+        if self.behaviour is not None:
             d.update({f"behaviour/{k}": np.asarray(v) for k, v in self.behaviour.state_dict().items()})
         d["rng"] = rng_state(self.rng)
         return d
 
     def load_state(self, d: dict[str, np.ndarray]) -> None:
-        from .io.checkpoint import set_rng_state
-
         self.sim.load_state({k[4:]: v for k, v in d.items() if k.startswith("sim/")})
         self.script.load_state({k[7:]: v for k, v in d.items() if k.startswith("script/")})
-        if self.behaviour is not None and hasattr(self.behaviour, "load_state"):
+        if self.behaviour is not None:
             self.behaviour.load_state({k[10:]: v for k, v in d.items() if k.startswith("behaviour/")})
         set_rng_state(self.rng, d["rng"])
 
@@ -286,8 +285,6 @@ def build(config: Scenario) -> Stage:
     SchoolError
         If a setting cannot be built (for example an unstable dt).
     """
-    from .simulation import Simulation
-
     rng = np.random.default_rng(config.simulation.seed)
     sim = Simulation(dt=config.simulation.dt, water_density=config.world.water_density)
     groups, species = [], []
@@ -309,20 +306,18 @@ def build(config: Scenario) -> Stage:
         species.append(sp)
     script = ScriptEngine(config.script, {g.name: g for g in groups}, config.simulation.dt)
     behaviour = None
-    if getattr(config.behaviour, "active", False):
-        behaviour = _make_behaviour(config, groups, rng)
+    if config.behaviour.active:
+        behaviour = Behaviour(config.behaviour, groups=groups, species=config.species, world=config.world, rng=rng)
     return Stage(config=config, sim=sim, groups=groups, species=species, rng=rng, script=script,
                  behaviour=behaviour)
 
 
 def _add_points(sim, sp: Species, pos, yaw, pitch, speed, lengths, config: Scenario):
     """A group of point agents (school.points), stepped by ``sim`` with the swimmers."""
-    from .points import PointGroup
-
-    pt = config.behaviour.for_species(sp.name).point if hasattr(config.behaviour, "for_species") else None
-    kw = {} if pt is None else dict(turn_rate=pt.turn_rate, escape_turn_rate=pt.escape_turn_rate, burst=pt.burst,
-                                    burst_time=pt.burst_time, speed_time=pt.speed_time,
-                                    turn_event_angle=config.behaviour.for_species(sp.name).arbiter.turn_threshold)
+    bcfg = config.behaviour.for_species(sp.name)
+    pt = bcfg.point
+    kw = dict(turn_rate=pt.turn_rate, escape_turn_rate=pt.escape_turn_rate, burst=pt.burst, burst_time=pt.burst_time,
+              speed_time=pt.speed_time, turn_event_angle=bcfg.arbiter.turn_threshold)
     cruise = sp.speed if sp.speed is not None else sp.initial.speed
     if not cruise > 0:
         raise SchoolError(f"species {sp.name!r}: point agents need a cruising speed "
@@ -330,12 +325,6 @@ def _add_points(sim, sp: Species, pos, yaw, pitch, speed, lengths, config: Scena
     heading = np.stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), np.sin(pitch)], axis=1)
     return sim.add(PointGroup(sp.name, sp.count, length=lengths, speed=cruise, role=sp.role, position=pos,
                               heading=heading, segments=sp.segments, max_pitch=sp.climb.max_pitch, **kw))
-
-
-def _make_behaviour(config: Scenario, groups, rng):
-    from behaviours.engine import Behaviour
-
-    return Behaviour(config.behaviour, groups=groups, species=config.species, world=config.world, rng=rng)
 
 
 __all__ = ["build", "Stage", "StepEvents", "ScriptEngine"]

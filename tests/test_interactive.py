@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +19,8 @@ from school.config import load_config
 from school.errors import SchoolError
 from school.interactive import Driver, Modeller
 from school.interactive.model import SLIDERS, load_species
-from tests.conftest import REPO
+
+REPO = Path(__file__).resolve().parents[1]  # not "from tests.conftest": another package may install a top-level "tests"
 
 SIZE = (320, 200)
 STEPS_BEFORE = 300   # 0.6 s of swimming before an edit

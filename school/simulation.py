@@ -19,11 +19,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from . import body as bodymod
 from . import controllers as ctlmod
+from . import threads
 from .commands import MODE_NAMES, Commands
 from .dynamics import advance
 from .envelopes import envelope
@@ -32,9 +32,7 @@ from .species import Body
 from .timing import NULL_TIMER
 
 EVENT_NAMES = ("turn_start", "rapid_start", "capture")
-# Groups smaller than this step on one thread: waking the thread pool costs more
-# than it saves (measured 0.07 vs 7.6 ms a step for 64 fish on a busy 2-core box).
-PARALLEL_MIN = 1024
+PARALLEL_MIN = threads.PARALLEL_MIN  # groups below it step on one thread (school.threads)
 FLUID_MARGIN = 25.0  # allowed dt·λ of the explicit fluid damping estimate (accuracy, not stability)
 
 
@@ -203,14 +201,8 @@ class Group:
 
     # -- one step ----------------------------------------------------------
     def step(self, dt: float) -> None:
-        if self.n >= PARALLEL_MIN:
-            return self._step(dt)
-        saved = numba.get_num_threads()
-        numba.set_num_threads(1)
-        try:
+        with threads.group_threads(self.n):
             self._step(dt)
-        finally:
-            numba.set_num_threads(saved)
 
     def _step(self, dt: float) -> None:
         k, t, c = self.k, self.k.tables, self.commands

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import subprocess
 import sys
-from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -23,13 +23,23 @@ def _is_scenario(path: Path) -> bool:
 
 CONFIGS = sorted(p for p in (REPO / "configs").glob("*.toml") if _is_scenario(p))
 
+
+def _thread_policy():
+    """school/threads.py on its own: importing the package starts numba, and fixes its pool size."""
+    spec = importlib.util.spec_from_file_location("_school_thread_policy", REPO / "school" / "threads.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 # numba caches compiled kernels here, so subprocesses load instead of compiling
 os.environ.setdefault("NUMBA_CACHE_DIR", str(REPO / ".numba_cache"))
 # under pytest-xdist, share the cores between the workers: two workers of two numba threads each
 # on two cores oversubscribe them, and numba's parallel kernels then wait on one another
 if "PYTEST_XDIST_WORKER_COUNT" in os.environ:
-    _cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-    os.environ.setdefault("NUMBA_NUM_THREADS", str(max(1, _cores // int(os.environ["PYTEST_XDIST_WORKER_COUNT"]))))
+    os.environ.setdefault("NUMBA_NUM_THREADS", str(_thread_policy().share(int(os.environ["PYTEST_XDIST_WORKER_COUNT"]))))
+
+from school.threads import using  # noqa: E402 - numba starts here, after its pool size is set
 
 
 @pytest.fixture
@@ -44,21 +54,13 @@ def write_toml(tmp_path):
     return write
 
 
-@contextmanager
 def numba_threads(n: int = 1):
-    """Run numba's parallel kernels on ``n`` threads inside the block.
+    """Run numba's parallel kernels on ``n`` threads inside the block (:func:`school.threads.using`).
 
     For runs of a few fish: thread start-up then dominates each kernel call,
     and on a busy machine one thread is many times faster.
     """
-    import numba
-
-    old = numba.get_num_threads()
-    numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
-    try:
-        yield
-    finally:
-        numba.set_num_threads(old)
+    return using(n)
 
 
 @pytest.fixture

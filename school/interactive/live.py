@@ -12,29 +12,22 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from .. import threads
 from ..viz.data import Obstacle, RunView
 
 
-FEW_FISH = 256  # up to this many fish a step is faster on one thread than paying numba's thread start-up
-
-
 def kernel_threads(n_fish: int) -> int:
-    """Run the kernels on one thread for a few fish (live stepping is thousands of tiny kernel calls).
+    """Run the kernels of a live session of ``n_fish`` fish on :func:`school.threads.fish_threads` threads
+    (live stepping is thousands of tiny kernel calls: a few fish are faster on one thread).
 
     Returns the previous thread count, for :func:`restore_threads`.
     """
-    import numba
-
-    old = numba.get_num_threads()
-    if n_fish <= FEW_FISH:
-        numba.set_num_threads(1)
-    return old
+    return threads.set_threads(threads.fish_threads(n_fish))
 
 
 def restore_threads(n: int) -> None:
-    import numba
-
-    numba.set_num_threads(n)
+    """Back to the ``n`` threads :func:`kernel_threads` returned."""
+    threads.set_threads(n)
 
 
 class LiveSpecies:

@@ -20,7 +20,6 @@ Example
 
 from __future__ import annotations
 
-import os
 import time as _time
 import zlib
 from concurrent.futures import ThreadPoolExecutor
@@ -31,7 +30,7 @@ from typing import Any, Sequence
 import h5py
 import numpy as np
 
-from .. import __version__
+from .. import __version__, threads
 from ..commands import MODE_NAMES
 from . import checkpoint as ckpt
 
@@ -188,17 +187,6 @@ class _Done:
         return self.value
 
 
-def _spare_core() -> bool:
-    """True when numba leaves a core free for a gzip thread; else a thread would stall its kernels."""
-    try:
-        import numba
-
-        used = numba.get_num_threads()
-    except Exception:  # pragma: no cover - numba is a dependency
-        used = 1
-    return used < (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
-
-
 class _DirectSeries(_Series):
     """A :class:`_Series` that compresses whole chunks itself (zlib releases the GIL) and writes
     them with ``write_direct_chunk``.
@@ -320,8 +308,8 @@ class Recorder:
         self._last_flush = _time.monotonic()
         # one gzip thread beside the loop when a core is free (a busy one stalls numba's parallel
         # kernels); else every core compresses its part of each frame while the loop waits
-        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-        spare = _spare_core() or not compression  # raw frames need no compressing core
+        cores = threads.cores()
+        spare = threads.current() < cores or not compression  # raw frames need no compressing core
         self._parts = 1 if spare else cores
         self._pool = ThreadPoolExecutor(max_workers=1 if spare else cores, thread_name_prefix="school-gzip") \
             if spare or cores > 1 else None

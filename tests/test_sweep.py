@@ -118,6 +118,110 @@ def test_sweep_on_local_cluster_of_two_workers(tmp_path, small_config):
     _check_rows_against_files(rows2, sw, sw.keys)
 
 
+# ----------------------------------------------------------------- numba threads in the workers (issue 13 item 5)
+
+
+SCHOOL = Path(sys.executable).with_name("school")  # the installed console script
+
+# Run as a script, so that every spawned worker re-imports it as its main module (as it does the
+# `school` console script) and starts numba before Dask's nanny has set the worker's environment.
+WORKER_PROBE = """
+import json, os, sys
+
+import numba
+
+import school  # noqa: F401
+
+POOL_AT_IMPORT = numba.config.NUMBA_NUM_THREADS
+
+
+def task(hosts):
+    from school.distributed.workers import set_numba_threads
+
+    n = set_numba_threads(hosts)
+    numba.njit(lambda x: x + 1)(1)  # a compilation: numba re-reads its configuration first
+    return {"threads": n, "pool": numba.config.NUMBA_NUM_THREADS, "env": os.environ.get("NUMBA_NUM_THREADS"),
+            "pool_at_import": sys.modules["__mp_main__"].POOL_AT_IMPORT}
+
+
+if __name__ == "__main__":
+    from school.distributed.cluster import connect, host_procs
+
+    with connect(None, 2) as client:
+        hosts = host_procs(client)
+        print(json.dumps([client.submit(task, hosts, pure=False).result() for _ in range(2)]))
+"""
+
+
+def _user_env(**extra) -> dict:
+    """The environment of a user's shell: no NUMBA_NUM_THREADS unless given."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+    return {**env, **extra}
+
+
+def _console_sweep(tmp_path, small_config, out: str, env: dict) -> subprocess.Popen:
+    """`school sweep SWEEP -o OUT --workers 2` as a user types it, from tmp_path."""
+    path = tmp_path / "sweep.toml"
+    if not path.exists():
+        _sweep_file(tmp_path, small_config(duration=0.5, count=3), {"seeds": [1, 2]})
+    assert SCHOOL.is_file(), f"no console script {SCHOOL}"
+    return subprocess.Popen([str(SCHOOL), "sweep", str(path), "-o", out, "--workers", "2", "--no-progress"],
+                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _sweep_succeeded(proc: subprocess.Popen, out: Path) -> None:
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stdout + stderr
+    assert stdout.startswith("2/2 variants complete (2 ran)"), stdout
+    rows = read_summary(out / "summary.csv")
+    assert [r["status"] for r in rows] == ["complete", "complete"] and all(not r["message"] for r in rows)
+
+
+def test_school_sweep_console_script_with_a_numba_config_in_the_cwd(tmp_path, small_config):
+    """Requirement (issue 13 item 5): `school sweep SWEEP --workers 2`, the installed console script
+    run from a directory whose .numba_config.yaml asks numba for another thread count than the
+    workers' share of the cores, completes every variant."""
+    (tmp_path / ".numba_config.yaml").write_text("num_threads: 3\n")
+    _sweep_succeeded(_console_sweep(tmp_path, small_config, "out", _user_env()), tmp_path / "out")
+
+
+def test_two_console_sweeps_side_by_side(tmp_path, small_config):
+    """Requirement (issue 13 item 5): two `school sweep --workers 2` started at once into two
+    OUT_DIRs both complete every variant (own clusters, ports, run files)."""
+    procs = [_console_sweep(tmp_path, small_config, out, _user_env()) for out in ("a", "b")]
+    for proc, out in zip(procs, ("a", "b")):
+        _sweep_succeeded(proc, tmp_path / out)
+
+
+@pytest.mark.parametrize("how", ["numba_config_yaml", "user_env", "nanny_environ"])
+def test_worker_threads_survive_a_numba_config_reread(tmp_path, how):
+    """Regression (issue 13 item 5): a worker process imports numba (its pool size fixed) before
+    Dask's nanny sets its environment; numba re-reads NUMBA_NUM_THREADS, from the environment or a
+    .numba_config.yaml in the working directory, at every compilation, and raised RuntimeError
+    "Cannot set NUMBA_NUM_THREADS ... once the threads have been launched" when the worker's thread
+    count had been passed through that environment. Now a compilation after the task's threads are
+    set finds the pool size numba started with, and the task runs on the local share of the cores."""
+    import numba
+
+    from school.threads import share
+
+    pool = 2 * share(1) + 1  # never a worker's share of the cores: the old code always disagreed with it
+    extra = {}
+    if how == "numba_config_yaml":
+        (tmp_path / ".numba_config.yaml").write_text(f"num_threads: {pool}\n")
+    elif how == "user_env":
+        extra["NUMBA_NUM_THREADS"] = str(pool)
+    else:  # a Dask config that gives the workers their own NUMBA_NUM_THREADS
+        extra["DASK_DISTRIBUTED__NANNY__ENVIRON"] = json.dumps({"NUMBA_NUM_THREADS": str(pool)})
+        pool = numba.config.NUMBA_DEFAULT_NUM_THREADS  # the workers inherit the client's pool: numba's default
+    (tmp_path / "probe.py").write_text(WORKER_PROBE)
+    out = subprocess.run([sys.executable, "probe.py"], cwd=tmp_path, env=_user_env(**extra), capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    for r in json.loads(out.stdout.strip().splitlines()[-1]):
+        assert r == {"threads": share(2), "pool": pool, "env": str(pool), "pool_at_import": pool}
+
+
 # ----------------------------------------------------------------- bad input
 
 

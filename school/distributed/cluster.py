@@ -2,55 +2,22 @@
 
 Threads: each worker process runs one simulation (or render) at a time, and numba's parallel
 kernels inside it get ``cores // worker processes on the host`` threads, so the host is not
-oversubscribed. ``NUMBA_NUM_THREADS`` set in a worker's environment wins (e.g. on SLURM,
-``NUMBA_NUM_THREADS=$SLURM_CPUS_PER_TASK``).
+oversubscribed. ``NUMBA_NUM_THREADS`` in a remote worker's environment wins (e.g. on SLURM,
+``NUMBA_NUM_THREADS=$SLURM_CPUS_PER_TASK``). :mod:`.workers` sets the count, never through a
+worker's environment.
 """
 
 from __future__ import annotations
 
 import logging
-import os
 from contextlib import contextmanager
 
+from .. import threads
 from ..errors import SchoolError
+from ..threads import cores as cpus
 
 CONNECT_TIMEOUT = 20.0   # s to reach a scheduler
 WORKERS_TIMEOUT = 120.0  # s to wait for --workers N workers to join it
-
-
-def cpus() -> int:
-    """Cores this process may run on (its affinity mask: cgroups, SLURM, taskset)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def set_numba_threads(host_procs: dict | None = None) -> int:
-    """Set numba's threads for this worker thread; return the number.
-
-    ``host_procs``: worker processes per host (from :func:`host_procs`), so that the processes of
-    one host share its cores. ``NUMBA_NUM_THREADS`` in the environment is the user's choice.
-    """
-    import numba
-
-    limit = numba.config.NUMBA_NUM_THREADS
-    env = os.environ.get("NUMBA_NUM_THREADS", "")
-    if env.strip().isdigit():  # read here: numba may have been imported before the worker's env was set
-        n = int(env)
-    else:
-        procs = 1
-        try:
-            from distributed import get_worker
-            from distributed.comm import get_address_host
-
-            procs = (host_procs or {}).get(get_address_host(get_worker().address), 1)
-        except ValueError:  # not inside a worker
-            pass
-        n = max(1, cpus() // max(1, procs))
-    n = max(1, min(n, limit))
-    numba.set_num_threads(n)
-    return n
 
 
 def host_procs(client) -> dict[str, int]:
@@ -91,6 +58,8 @@ def connect(scheduler: str | None = None, workers: int | None = None, tasks: int
     """
     from distributed import Client, LocalCluster
 
+    from .workers import NumbaThreads
+
     _check_workers(workers)
     if scheduler:
         try:
@@ -107,25 +76,29 @@ def connect(scheduler: str | None = None, workers: int | None = None, tasks: int
                     have = len(client.scheduler_info(n_workers=-1)["workers"])
                     raise SchoolError(f"--workers {workers}: only {have} worker(s) joined {scheduler} in "
                                       f"{WORKERS_TIMEOUT:g} s (allowed: at most the workers the cluster has)") from None
+            client.register_plugin(NumbaThreads())
             yield client
         finally:
             client.close()
         return
     n = workers or max(1, min(cpus(), tasks or cpus()))
-    threads = max(1, cpus() // n)
+    # The workers inherit this environment. Pinned here, the NUMBA_NUM_THREADS they start with is the
+    # pool numba has here, whatever Dask's nanny environ settings say (the environment wins over them).
+    threads.pin_pool()
     try:
         # the scheduler's HTTP server on a free loopback port: two local sweeps must not fight over 8787
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
-                               silence_logs=logging.ERROR, env={"NUMBA_NUM_THREADS": str(threads)})
+                               silence_logs=logging.ERROR)
     except (RuntimeError, OSError) as exc:
         raise SchoolError(f"--workers {n}: cannot start a local Dask cluster ({exc}) (allowed: a script that "
                           "starts one must do so under `if __name__ == \"__main__\":`)") from None
     try:
         with Client(cluster) as client:
+            client.register_plugin(NumbaThreads(threads.share(n)))
             yield client
     finally:
         cluster.close()
 
 
-__all__ = ["connect", "cpus", "set_numba_threads", "host_procs"]
+__all__ = ["connect", "cpus", "host_procs"]

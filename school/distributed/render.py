@@ -62,7 +62,7 @@ def render_chunk(run: str, sel: range, part: range, camera: str, size: tuple, lo
                  host_procs: dict | None = None) -> np.ndarray:
     """Dask task: frames ``part`` of a shot of selection ``sel``, as (len(part), H, W, 3) uint8."""
     from ..viz.scene import Scene
-    from .cluster import set_numba_threads
+    from .workers import set_numba_threads
 
     st = Path(run).stat()
     key = (run, st.st_mtime_ns, st.st_size, sel, camera, tuple(size), look)
@@ -140,7 +140,7 @@ def render_parallel(run, out, client, camera: str = "follow", size=(1280, 720), 
 def render_one(run: str, out: str, camera, size, frames, fps, frame, look: Look, host_procs=None) -> dict:
     """Dask task: one whole run rendered serially on a worker; what it wrote."""
     from ..viz.render import render
-    from .cluster import set_numba_threads
+    from .workers import set_numba_threads
 
     with _LOCK:
         set_numba_threads(host_procs)

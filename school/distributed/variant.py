@@ -129,7 +129,7 @@ def run_variant(spec: dict) -> dict:
         and recorded (``status`` failed, ``message``); a dying worker is left to Dask.
     """
     from ..config import parse_config
-    from .cluster import set_numba_threads
+    from .workers import set_numba_threads
     from .summary import run_stats
 
     path = Path(spec["path"])

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from . import options
+
 
 def add_parser(sub):
     p = sub.add_parser("bench", help="benchmark the whole step (neighbours … recording) at several school sizes",
@@ -19,7 +21,7 @@ def add_parser(sub):
                    help="gzip level of the recorded frames (simulation.compression; 0: none)")
     p.add_argument("--no-compile", action="store_true", help="skip measuring the compile time")
     p.add_argument("--json", type=Path, default=Path("bench-results/bench.json"), help="output JSON")
-    p.add_argument("--no-progress", action="store_true")
+    options.no_progress(p, help=None)
     return p
 
 

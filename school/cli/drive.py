@@ -2,24 +2,24 @@
 
 from __future__ import annotations
 
+from . import options
+
+DESCRIPTION = """Open a window with a fish swimming under live propulsion dynamics. Click or drag on
+the water to set the direction to swim toward; Up/Down change speed, Left/Right turn, space makes a
+rapid start; the camera follows. With -o the session is recorded to a run file for `school info`,
+`school render` and `school play`. Controls: docs/interactive.md."""
+
 
 def add_parser(sub):
-    from ..viz.camera import CAMERA_MODES
-
     p = sub.add_parser("drive", help="steer a fish (or lead a config's school) with the mouse and keys (animation mode)",
-                       description="Open a window with a fish swimming under live propulsion dynamics. Click or "
-                                   "drag on the water to set the direction to swim toward; Up/Down change speed, "
-                                   "Left/Right turn, space makes a rapid start; the camera follows. With -o the "
-                                   "session is recorded to a run file for `school info`, `school render` and "
-                                   "`school play`. Controls: docs/interactive.md.")
-    p.add_argument("config", nargs="?", metavar="CONFIG", help="scenario TOML (default one fish of the default species)")
-    p.add_argument("-o", "--output", metavar="RUN.h5", help="record the session to this run file")
-    p.add_argument("--species", metavar="NAME", help="species of the driven fish (default the first swimmer species)")
+                       description=DESCRIPTION)
+    options.config(p, "scenario TOML (default one fish of the default species)")
+    options.output(p, "RUN.h5", "record the session to this run file")
+    options.species(p, "species of the driven fish (default the first swimmer species)")
     p.add_argument("--fish", type=int, default=0, metavar="K", help="index of the driven fish in its species (default 0)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config key (repeatable)")
-    p.add_argument("--camera", default="follow", choices=CAMERA_MODES, help="starting camera (default follow)")
-    p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
+    options.overrides(p, "override a config key (repeatable)")
+    options.camera(p)
+    options.size(p)
     return p
 
 

@@ -3,23 +3,28 @@
 from __future__ import annotations
 
 
+from . import options
+
+DESCRIPTION = """Export RUN.h5. SHOT.usd, .usda or .usdc: a USD stage (Z up, metres, time code = run
+frame, at the run's frame rate) for Houdini, Blender, Maya or Omniverse. TRACKS.csv or .parquet: one
+row per fish per frame, plus TRACKS.events.csv (or .parquet) beside it. Reads only the run file. See
+docs/export.md."""
+
+
 def add_parser(sub):
     from ..export import REPRESENTATIONS
 
     p = sub.add_parser("export", help="export a run file to USD (animation pipelines) or CSV/Parquet tables",
-                       description="Export RUN.h5. SHOT.usd, .usda or .usdc: a USD stage (Z up, metres, time code = "
-                                   "run frame, at the run's frame rate) for Houdini, Blender, Maya or Omniverse. "
-                                   "TRACKS.csv or .parquet: one row per fish per frame, plus TRACKS.events.csv (or "
-                                   ".parquet) beside it. Reads only the run file. See docs/export.md.")
-    p.add_argument("run", metavar="RUN.h5", help="run file")
-    p.add_argument("-o", "--output", required=True, metavar="OUT", help="SHOT.usd|.usda|.usdc or TRACKS.csv|.parquet")
+                       description=DESCRIPTION)
+    options.run_file(p)
+    options.output(p, "OUT", "SHOT.usd|.usda|.usdc or TRACKS.csv|.parquet", required=True)
     p.add_argument("--as", dest="as_", choices=REPRESENTATIONS, default=None,
                    help="USD fish: mesh (the renderer's surface, default) | curves (backbones) | instancer "
                         "(one prototype fish, for huge or point-agent schools)")
     p.add_argument("--per-fish", action="store_true",
                    help="USD mesh/curves: one prim per fish instead of one per species")
-    p.add_argument("--frames", metavar="A:B", help="run frames A..B-1 (Python slice, A:B:S takes every S-th)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    options.frames(p)
+    options.no_progress(p)
     return p
 
 

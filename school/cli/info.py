@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import options
+
 
 def add_parser(sub):
     p = sub.add_parser("info", help="show species, frames, events and status of a run file")
-    p.add_argument("run", metavar="RUN.h5", help="run file")
+    options.run_file(p)
     return p
 
 

@@ -3,19 +3,22 @@
 from __future__ import annotations
 
 
+from . import options
+
+DESCRIPTION = """Open a window with one fish swimming in place in its body frame. Sliders set the
+propulsion mode, tail amplitude, wavelength, frequency, flexibility limit, body length and profile
+width/depth; t and r preview a turn and a rapid start (their max-bend sliders too); s saves the
+species as a TOML block that `school run` accepts. Controls: docs/interactive.md."""
+
+
 def add_parser(sub):
     p = sub.add_parser("model", help="edit a species on one fish swimming in place (modelling mode)",
-                       description="Open a window with one fish swimming in place in its body frame. Sliders set "
-                                   "the propulsion mode, tail amplitude, wavelength, frequency, flexibility limit, "
-                                   "body length and profile width/depth; t and r preview a turn and a rapid start "
-                                   "(their max-bend sliders too); s saves the species as a TOML block that "
-                                   "`school run` accepts. Controls: docs/interactive.md.")
-    p.add_argument("config", nargs="?", metavar="CONFIG", help="scenario TOML to take the species from (and save into)")
-    p.add_argument("--species", metavar="NAME", help="species to edit (default the config's first swimmer)")
-    p.add_argument("-o", "--output", metavar="OUT.toml",
-                   help="save here instead of into CONFIG: a new scenario file, or an existing one whose species "
-                        "of the same name is replaced (default CONFIG, or NAME.toml without a config)")
-    p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
+                       description=DESCRIPTION)
+    options.config(p, "scenario TOML to take the species from (and save into)")
+    options.species(p, "species to edit (default the config's first swimmer)")
+    options.output(p, "OUT.toml", "save here instead of into CONFIG: a new scenario file, or an existing one whose "
+                   "species of the same name is replaced (default CONFIG, or NAME.toml without a config)")
+    options.size(p)
     return p
 
 

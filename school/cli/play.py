@@ -3,16 +3,18 @@
 from __future__ import annotations
 
 
-def add_parser(sub):
-    from ..viz.camera import CAMERA_MODES
+from . import options
 
-    p = sub.add_parser("play", help="play a run file in an interactive window",
-                       description="Open RUN.h5 in a window: the slider scrubs time; space plays/pauses; "
-                                   "+ and - change speed; c cycles the camera, 1-4 pick fixed/follow/orbit/top; "
-                                   "arrows step one frame; Home/End jump to the ends.")
-    p.add_argument("run", metavar="RUN.h5", help="run file")
-    p.add_argument("--camera", default="follow", choices=CAMERA_MODES, help="starting camera (default follow)")
-    p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
+DESCRIPTION = """Open RUN.h5 in a window: the slider scrubs time; space plays/pauses; + and - change
+speed; c cycles the camera, 1-4 pick fixed/follow/orbit/top; arrows step one frame; Home/End jump to
+the ends."""
+
+
+def add_parser(sub):
+    p = sub.add_parser("play", help="play a run file in an interactive window", description=DESCRIPTION)
+    options.run_file(p)
+    options.camera(p)
+    options.size(p)
     return p
 
 

@@ -3,27 +3,26 @@
 from __future__ import annotations
 
 
-def add_parser(sub):
-    from ..viz.camera import CAMERA_MODES
+from . import options
 
+DESCRIPTION = """Render RUN.h5 off screen. OUT.mp4 or OUT.gif: a movie; a directory or a pattern such
+as frames/frame_%%04d.png: a PNG sequence; OUT.png with --frame K: one still. Reads only the run
+file."""
+
+
+def add_parser(sub):
     p = sub.add_parser("render", help="render a run file to a movie, GIF, PNG sequence or still",
-                       description="Render RUN.h5 off screen. OUT.mp4 or OUT.gif: a movie; a directory or a "
-                                   "pattern such as frames/frame_%%04d.png: a PNG sequence; OUT.png with --frame K: "
-                                   "one still. Reads only the run file.")
-    p.add_argument("run", metavar="RUN.h5", nargs="+",
-                   help="run file; several render as one Dask task each into -o DIR (DIR/<run name>.mp4)")
-    p.add_argument("-o", "--output", required=True, metavar="OUT", help="output file, directory or pattern")
-    p.add_argument("--camera", default="follow", choices=CAMERA_MODES,
-                   help="fixed | follow (tracks the smoothed school centre) | orbit | top (default follow)")
-    p.add_argument("--size", default="1280x720", metavar="WxH", help="image size in pixels (default 1280x720)")
-    p.add_argument("--frames", metavar="A:B", help="run frames A..B-1 (Python slice, A:B:S takes every S-th)")
+                       description=DESCRIPTION)
+    options.run_file(p, nargs="+", help="run file; several render as one Dask task each into -o DIR (DIR/<run name>.mp4)")
+    options.output(p, "OUT", "output file, directory or pattern", required=True)
+    options.camera(p, "fixed | follow (tracks the smoothed school centre) | orbit | top (default follow)")
+    options.size(p, "image size in pixels (default 1280x720)")
+    options.frames(p)
     p.add_argument("--fps", type=float, help="movie frame rate (default the run's, i.e. real time)")
     p.add_argument("--frame", type=int, metavar="K", help="render only frame K (negative counts from the end)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="render on this Dask scheduler (tcp://host:port): a shot in frame chunks, or a task per run")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="render on N local Dask worker processes (with --scheduler: wait for N workers)")
+    options.no_progress(p)
+    options.dask(p, scheduler="render on this Dask scheduler (tcp://host:port): a shot in frame chunks, or a task per run",
+                 workers="render on N local Dask worker processes (with --scheduler: wait for N workers)")
     return p
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..errors import SchoolError
+from . import options
 
 
 def add_parser(sub):
@@ -12,14 +13,13 @@ def add_parser(sub):
                        description="Simulate CONFIG and write OUT.h5 (default runs/<config name>.h5), "
                                    "or continue a stopped run with --resume RUN.h5.")
     p.add_argument("config", nargs="?", help="scenario TOML file")
-    p.add_argument("-o", "--output", metavar="OUT.h5", help="run file to write (default runs/<config name>.h5)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config key, e.g. simulation.duration=5 or species.0.count=50 (repeatable)")
-    p.add_argument("--seed", type=int, help="replace simulation.seed")
+    options.output(p, "OUT.h5", "run file to write (default runs/<config name>.h5)")
+    options.overrides(p, "override a config key, e.g. simulation.duration=5 or species.0.count=50 (repeatable)")
+    options.seed(p)
     p.add_argument("--resume", metavar="RUN.h5", help="continue RUN.h5 from its last checkpoint")
     p.add_argument("--stop-at", type=float, metavar="T", help="stop cleanly at T s of simulated time (resume later)")
     p.add_argument("--max-wall", type=float, metavar="S", help="stop cleanly after S s of wall time (resume later)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    options.no_progress(p)
     p.add_argument("--flush", type=float, default=0.5, metavar="S", help="longest wall time between flushes, s")
     return p
 

@@ -3,20 +3,21 @@
 from __future__ import annotations
 
 
+from . import options
+
+DESCRIPTION = """Run every variant of SWEEP.toml (a base config, a [sweep] grid or samples, and seeds;
+see docs/sweep.md) as one Dask task each, writing OUT_DIR/<variant>.h5 and OUT_DIR/summary.csv.
+Rerunning skips complete variants and resumes partial ones."""
+
+
 def add_parser(sub):
-    p = sub.add_parser("sweep", help="run the variants of a sweep file on a Dask cluster",
-                       description="Run every variant of SWEEP.toml (a base config, a [sweep] grid or samples, "
-                                   "and seeds; see docs/sweep.md) as one Dask task each, writing OUT_DIR/<variant>.h5 "
-                                   "and OUT_DIR/summary.csv. Rerunning skips complete variants and resumes partial "
-                                   "ones.")
+    p = sub.add_parser("sweep", help="run the variants of a sweep file on a Dask cluster", description=DESCRIPTION)
     p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file")
-    p.add_argument("-o", "--output", metavar="OUT_DIR", help="directory of the run files (default runs/<sweep name>)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="tcp://host:port of a running Dask scheduler (default: start a local cluster)")
-    p.add_argument("--workers", type=int, metavar="N",
-                   help="local worker processes (default min(cores, variants)); with --scheduler, wait for N workers")
+    options.output(p, "OUT_DIR", "directory of the run files (default runs/<sweep name>)")
+    options.dask(p, scheduler="tcp://host:port of a running Dask scheduler (default: start a local cluster)",
+                 workers="local worker processes (default min(cores, variants)); with --scheduler, wait for N workers")
     p.add_argument("--dry-run", action="store_true", help="validate the sweep and list its variants; run nothing")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    options.no_progress(p)
     return p
 
 

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from . import options
+
 
 def add_parser(sub):
     p = sub.add_parser("validate", help="check a scenario config and run nothing")
     p.add_argument("config", help="scenario TOML file")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config key before checking (repeatable)")
-    p.add_argument("--seed", type=int, help="replace simulation.seed")
+    options.overrides(p, "override a config key before checking (repeatable)")
+    options.seed(p)
     p.add_argument("--print", dest="show", action="store_true", help="print the fully resolved config as TOML")
     return p
 

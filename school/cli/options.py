@@ -1,0 +1,58 @@
+"""Arguments that several subcommands share, each defined once (flag, metavar, default, help).
+
+Each function adds its arguments to an ``argparse`` parser ``p``, in the order ``--help`` lists them.
+"""
+
+from __future__ import annotations
+
+
+def run_file(p, help: str = "run file", nargs: str | None = None) -> None:
+    """The positional ``RUN.h5`` (``nargs="+"``: several)."""
+    p.add_argument("run", metavar="RUN.h5", nargs=nargs, help=help)
+
+
+def config(p, help: str) -> None:
+    """The optional positional ``CONFIG`` of the interactive modes."""
+    p.add_argument("config", nargs="?", metavar="CONFIG", help=help)
+
+
+def output(p, metavar: str, help: str, required: bool = False) -> None:
+    """``-o/--output``."""
+    p.add_argument("-o", "--output", required=required, metavar=metavar, help=help)
+
+
+def species(p, help: str) -> None:
+    p.add_argument("--species", metavar="NAME", help=help)
+
+
+def overrides(p, help: str) -> None:
+    """``--set KEY=VALUE`` (repeatable), into ``args.overrides``."""
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help=help)
+
+
+def seed(p) -> None:
+    p.add_argument("--seed", type=int, help="replace simulation.seed")
+
+
+def frames(p) -> None:
+    p.add_argument("--frames", metavar="A:B", help="run frames A..B-1 (Python slice, A:B:S takes every S-th)")
+
+
+def camera(p, help: str = "starting camera (default follow)") -> None:
+    from ..viz.camera import CAMERA_MODES
+
+    p.add_argument("--camera", default="follow", choices=CAMERA_MODES, help=help)
+
+
+def size(p, help: str = "window size (default 1280x720)") -> None:
+    p.add_argument("--size", default="1280x720", metavar="WxH", help=help)
+
+
+def dask(p, scheduler: str, workers: str) -> None:
+    """``--scheduler ADDRESS`` and ``--workers N``, with their help texts."""
+    p.add_argument("--scheduler", metavar="ADDRESS", help=scheduler)
+    p.add_argument("--workers", type=int, metavar="N", help=workers)
+
+
+def no_progress(p, help: str | None = "no progress bar") -> None:
+    p.add_argument("--no-progress", action="store_true", help=help)

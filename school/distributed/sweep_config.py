@@ -315,26 +315,28 @@ def _names(keys: list[str], combos: list[tuple], seeds: list | None, mode: str) 
     return names
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep file; build every variant's scenario.
+@dataclass
+class _Tables:
+    """The sweep file's own tables, checked: what :func:`load_sweep` builds the variants from."""
 
-    Parameters
-    ----------
-    path : str or Path
+    base: str
+    fixed: list            # [set]: (dotted key, value)
+    mean_from: float
+    species: str | None
+    seeds: list | None
+    grid: list             # (key, values)
+    ranges: list           # (key, (lo, hi, log, integer))
+    mode: str
+    sample_seed: int
+    samples: int | None
 
-    Returns
-    -------
-    Sweep
+    @property
+    def swept(self) -> list[str]:
+        return [k for k, _ in self.grid] + [k for k, _ in self.ranges]
 
-    Raises
-    ------
-    SchoolError
-        Every problem found, one ``FILE: key: problem (allowed: ...)`` a line: the sweep file's
-        own tables, then any key or value that no variant's scenario accepts.
-    """
-    path = Path(path)
-    data = read_toml(path, "a TOML sweep file, see docs/sweep.md", "docs/sweep.md")
-    problems: list[str] = []
+
+def _top(path, data: dict, problems: list) -> tuple:
+    """Top-level keys, ``base``, ``[set]``, ``[sweep]`` and ``[summary]``: (base, fixed, sweep table, mean_from, species)."""
     for k in data:
         if k not in TOP_KEYS:
             problems.append(_unknown(path, "", k, TOP_KEYS))
@@ -372,8 +374,11 @@ def load_sweep(path: str | Path) -> Sweep:
         problems.append(f"{path}: summary.species: expected a string, got {_type_name(species)} "
                         "(allowed: a species name of the base scenario)")
         species = None
+    return base_text, fixed, sw, mean_from, species
 
-    seeds = _seeds(path, sw.get("seeds"), problems)
+
+def _variation(path, sw: dict, seeds, problems: list) -> tuple:
+    """``[sweep]``'s grid, or samples and ranges, and sample_seed: (grid, ranges, mode, sample_seed)."""
     has_grid, has_samples = "grid" in sw, "samples" in sw
     grid: list = []
     ranges: list = []
@@ -405,50 +410,73 @@ def load_sweep(path: str | Path) -> Sweep:
     if not (isinstance(sample_seed, int) and not isinstance(sample_seed, bool) and sample_seed >= 0):
         problems.append(f"{path}: sweep.sample_seed: {sample_seed!r} (allowed: an integer >= 0)")
         sample_seed = 0
+    return grid, ranges, mode, sample_seed
 
-    swept = [k for k, _ in grid] + [k for k, _ in ranges]
+
+def _tables(path: Path, data: dict) -> _Tables:
+    """Check the sweep file's own tables; a SchoolError lists every problem, one a line."""
+    problems: list[str] = []
+    base_text, fixed, sw, mean_from, species = _top(path, data, problems)
+    seeds = _seeds(path, sw.get("seeds"), problems)
+    grid, ranges, mode, sample_seed = _variation(path, sw, seeds, problems)
+    t = _Tables(base_text, fixed, mean_from, species, seeds, grid, ranges, mode, sample_seed, sw.get("samples"))
     fixed_keys = [k for k, _ in fixed]
-    for k in swept:
+    for k in t.swept:
         if k in fixed_keys:
             problems.append(f"{path}: set.{k}: is swept too (allowed: a key in either [set] or [sweep])")
     if seeds is not None:
-        for sec, keys in (("set", fixed_keys), ("sweep.grid" if grid else "sweep.ranges", swept)):
+        for sec, keys in (("set", fixed_keys), ("sweep.grid" if grid else "sweep.ranges", t.swept)):
             if SEED_KEY in keys:
                 problems.append(f"{path}: {sec}.{SEED_KEY}: seeds come from sweep.seeds (allowed: one of them)")
     if problems:
         raise SchoolError("\n".join(problems))
+    return t
 
+
+def _base(path: Path, t: _Tables) -> tuple[Path, dict]:
+    """The base scenario file and its data with ``[set]`` applied."""
+    base_text = t.base
     base = (path.parent / base_text).resolve() if not Path(base_text).is_absolute() else Path(base_text)
-
     if not base.is_file():
         raise SchoolError(f"{path}: base: {base_text!r}: no such file {base} (allowed: a scenario TOML file, "
                           "relative to the sweep file)")
     base_data = read_toml(base)
-    sections = {k: f"{path}: set" for k in fixed_keys}
     try:
-        apply_overrides(base_data, [f"{k}={literal(v)}" for k, v in fixed], file=_SENTINEL)
+        apply_overrides(base_data, [f"{k}={literal(v)}" for k, v in t.fixed], file=_SENTINEL)
     except SchoolError as exc:
-        raise SchoolError("\n".join(f"{w}.{t}" if w else t for w, t in _rewrite(exc, sections))) from None
+        sections = {k: f"{path}: set" for k, _ in t.fixed}
+        raise SchoolError("\n".join(f"{w}.{txt}" if w else txt for w, txt in _rewrite(exc, sections))) from None
+    return base, base_data
 
-    if grid:
-        combos = list(itertools.product(*[v for _, v in grid]))
-    elif ranges:
-        rng = np.random.default_rng(sample_seed)
-        combos = [tuple(_draw(rng, r) for _, r in ranges) for _ in range(sw["samples"])]
+
+def _combos(path: Path, t: _Tables) -> list[tuple]:
+    """The swept values of each variant before seeds: the grid's product, or the samples drawn."""
+    if t.grid:
+        combos = list(itertools.product(*[v for _, v in t.grid]))
+    elif t.ranges:
+        rng = np.random.default_rng(t.sample_seed)
+        combos = [tuple(_draw(rng, r) for _, r in t.ranges) for _ in range(t.samples)]
     else:
         combos = [()]
-    n = len(combos) * (len(seeds) if seeds else 1)
+    n = len(combos) * (len(t.seeds) if t.seeds else 1)
     if n > MAX_VARIANTS:
         raise SchoolError(f"{path}: sweep: {n} variants (allowed: at most {MAX_VARIANTS})")
-    names = _names(swept, combos, seeds, mode)
+    return combos
 
-    sec = f"{path}: {'sweep.grid' if grid else 'sweep.ranges'}"
+
+def _variants(path: Path, t: _Tables, base_data: dict, combos: list) -> tuple[list, list[str]]:
+    """Every variant's scenario built and checked: (variants, problems), a problem placed at its key in
+    the sweep file, or else naming the variants that have it."""
+    swept = t.swept
+    names = _names(swept, combos, t.seeds, t.mode)
+    sec = f"{path}: {'sweep.grid' if t.grid else 'sweep.ranges'}"
+    sections = {k: f"{path}: set" for k, _ in t.fixed}
     sections.update({k: sec for k in swept})
     sections[SEED_KEY] = f"{path}: sweep.seeds"
     variants, placed, whole = [], [], {}  # whole: problem → variants having it
     i = 0
     for combo in combos:
-        for seed in seeds or [None]:
+        for seed in t.seeds or [None]:
             name = names[i]
             i += 1
             over = list(zip(swept, combo)) + ([(SEED_KEY, seed)] if seed is not None else [])
@@ -461,12 +489,37 @@ def load_sweep(path: str | Path) -> Sweep:
                     elif f"{where}.{text}" not in placed:
                         placed.append(f"{where}.{text}")
                 continue
-            if mean_from >= cfg.simulation.duration:
-                whole.setdefault(f"summary.mean_from: {mean_from:g} s is not before the end of the run at "
+            if t.mean_from >= cfg.simulation.duration:
+                whole.setdefault(f"summary.mean_from: {t.mean_from:g} s is not before the end of the run at "
                                  f"{cfg.simulation.duration:g} s (allowed: 0 <= mean_from < duration)", []).append(name)
             variants.append(Variant(i - 1, name, dict(over), int(cfg.simulation.seed), cfg.to_toml()))
     problems = placed + [f"{path}: variant {v[0]}{f' (and {len(v) - 1} more)' if len(v) > 1 else ''}: {text}"
                          for text, v in whole.items()]
+    return variants, problems
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file; build every variant's scenario.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Sweep
+
+    Raises
+    ------
+    SchoolError
+        Every problem found, one ``FILE: key: problem (allowed: ...)`` a line: the sweep file's
+        own tables, then any key or value that no variant's scenario accepts.
+    """
+    path = Path(path)
+    t = _tables(path, read_toml(path, "a TOML sweep file, see docs/sweep.md", "docs/sweep.md"))
+    base, base_data = _base(path, t)
+    variants, problems = _variants(path, t, base_data, _combos(path, t))
+    species = t.species
     if not problems:
         names_sp = [s.name for s in variants[0].config.species]
         if species is not None and species not in names_sp:
@@ -477,8 +530,8 @@ def load_sweep(path: str | Path) -> Sweep:
     if problems:
         more = len(problems) - MAX_PROBLEMS
         raise SchoolError("\n".join(problems[:MAX_PROBLEMS] + ([f"... and {more} more"] if more > 0 else [])))
-    return Sweep(path=path, base=base, mode=mode, keys=tuple(swept), fixed=dict(fixed), seeds=seeds,
-                 variants=variants, species=species, mean_from=float(mean_from))
+    return Sweep(path=path, base=base, mode=t.mode, keys=tuple(t.swept), fixed=dict(t.fixed), seeds=t.seeds,
+                 variants=variants, species=species, mean_from=float(t.mean_from))
 
 
 def _draw(rng: np.random.Generator, r: tuple):

@@ -12,8 +12,8 @@ Whole-array numpy, per group:
 * a predator closer (as perceived) than ``startle`` BL, outside the fish's
   refractory period → ``RAPID_START`` to the absolute yaw ``escape``, at an
   angle of ``escape_angle`` (90°–180°) from the threat, on the side away from
-  it, in ``escape_away`` of the escapes; the rest at 30°–90° (biology.md:
-  Domenici et al. 2011, "mostly 90°–180° from the stimulus").
+  it, in ``escape_away`` of the escapes; the rest at 30°–90° (Domenici et al.
+  2011, J Exp Biol 214:2463: "mostly 90°–180° from the stimulus").
 
 Per-fish variation of the preferred speed (so also of the tail-beat
 frequency the speed controller picks) lives in :class:`ArbiterState`, drawn

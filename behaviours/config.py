@@ -168,7 +168,7 @@ class ReynoldsConfig(_Table):
     """
 
     field_of_view: float = Field(300.0, gt=0.0, le=360.0, description="deg")
-    k_nearest: int = Field(16, ge=0, le=256, description="topological limit on neighbours (biology.md, Heras et al. 2019: 8–22 interact); 0: every neighbour in the radii")
+    k_nearest: int = Field(16, ge=0, le=256, description="topological limit on neighbours (Heras et al. 2019: 8–22 interact); 0: every neighbour in the radii")
     max_steer: float = Field(0.6, gt=0.0, description="steering budget, in cruise speeds")
     separation: Separation = Field(default_factory=Separation)
     alignment: Alignment = Field(default_factory=Alignment)
@@ -269,7 +269,7 @@ class PointAgent(_Table):
     """
 
     turn_rate: float = Field(180.0, gt=0.0, le=7200.0, description="deg/s, turning-rate limit")
-    escape_turn_rate: float = Field(700.0, gt=0.0, le=7200.0, description="deg/s in a rapid start (biology.md: 434–1023)")
+    escape_turn_rate: float = Field(700.0, gt=0.0, le=7200.0, description="deg/s in a rapid start (Domenici et al. 2004: 434–1023)")
     burst: float = Field(3.0, ge=1.0, le=20.0, description="speed multiple of a rapid start")
     burst_time: float = Field(0.5, gt=0.0, le=10.0, description="s")
     speed_time: float = Field(0.5, gt=0.0, le=100.0, description="s, relaxation of speed changes")

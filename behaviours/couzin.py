@@ -1,4 +1,4 @@
-"""Couzin et al. 2002 zonal model (J Theor Biol 218:1), as biology.md states it.
+"""Couzin et al. 2002 zonal model (J Theor Biol 218:1).
 
 Around each fish: a zone of repulsion (d < r_r), of orientation
 (r_r ≤ d < r_r + Δr_o) and of attraction (r_r + Δr_o ≤ d < r_r + Δr_o + Δr_a),

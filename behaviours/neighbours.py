@@ -4,7 +4,7 @@ Each query point gets the list of source points inside ``radius`` that it can
 see: a fish with heading ``h`` and field of view ``fov`` (degrees) sees a
 point at offset ``d`` when the angle between ``h`` and ``d`` is at most
 ``fov/2``, i.e. there is a blind sector of ``360° − fov`` behind it
-(biology.md, Couzin et al. 2002). ``fov = 360`` means no blind sector.
+(Couzin et al. 2002, J Theor Biol 218:1). ``fov = 360`` means no blind sector.
 
 Rows are sorted by squared distance (ties by index), so the first ``k``
 entries are the ``k`` nearest visible neighbours. In fixed-radius mode the

@@ -2,7 +2,7 @@
 
 * ``polarization`` O_p = ‖Σ u_i‖ / N and ``rotation``
   O_r = ‖Σ u_i × r̂_i‖ / N, u_i the unit direction of fish i and r̂_i the unit
-  vector from the group centre to it (Tunstrøm et al. 2013; biology.md);
+  vector from the group centre to it (Tunstrøm et al. 2013, PLoS Comput Biol 9:e1002915);
 * ``nnd``: mean nearest-neighbour distance, in body lengths of each fish;
 * ``speed``: mean speed, m/s;
 * ``alive``: count.

@@ -164,7 +164,7 @@ def perceived_threat(pos, heading, pred_pos, cos_half, rear):
 
     A predator in the blind sector (angle from the heading above the half
     field of view, ``cos_half`` its cosine) is noticed later: its distance
-    counts as ``d / rear`` (biology.md: attacks from behind are noticed
+    counts as ``d / rear`` (the blind sector of Couzin et al. 2002: attacks from behind are noticed
     later).
 
     Returns

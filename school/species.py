@@ -3,7 +3,7 @@
 Every length is given as a fraction of the body length L unless its name
 says otherwise, so one species block serves any size of fish. Defaults
 describe a generic mackerel-like carangiform fish of 0.3 m
-(biology.md: Bainbridge 1958, Jayne & Lauder 1995, Webb 1971).
+(Bainbridge 1958, J Exp Biol 35:109; Jayne & Lauder 1995, JEB 198:585; Webb 1971, JEB 55:489).
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ class Fins(Strict):
 
 
 # Per propulsion mode: tail half-amplitude (L) and body wavelength (L), from
-# biology.md (Jayne & Lauder 1995; Webb 1971; Gillis 1998; Gupta et al. 2022).
+# Jayne & Lauder 1995 (JEB 198:585), Webb 1971 (JEB 55:489), Gillis 1998 (JEB 201:949), Gupta et al. 2022.
 GAIT_DEFAULTS = {
     "anguilliform": (0.08, 0.65),
     "subcarangiform": (0.065, 0.8),

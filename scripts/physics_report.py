@@ -4,7 +4,7 @@
 
 Steady swimming at L = 0.1, 0.3, 1 m and 2–6 Hz, anguilliform slip, head
 recoil, turns of 30/90/150°, the fast-turn radius, and rapid starts, next to
-the ranges of biology.md that tests/ holds them to.
+the published ranges (Bainbridge 1958, Taylor et al. 2003, Webb 1978, ...) that tests/ holds them to.
 """
 
 from __future__ import annotations

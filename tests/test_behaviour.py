@@ -1,5 +1,5 @@
 """Behaviour layer acceptance (issue 4): Couzin phases with point agents, a Reynolds school of
-swimming bodies end to end, and the [behaviour] config. Figures from biology.md."""
+swimming bodies end to end, and the [behaviour] config. Figures from the papers each test cites."""
 
 import numpy as np
 import pytest
@@ -38,7 +38,7 @@ def couzin_state(dr_o: float, dr_a: float, seed: int, duration: float = 200.0) -
 
 @pytest.mark.parametrize("dr_o, want", [(0.0, "swarm"), (2.0, "mill"), (10.0, "polarized")])
 def test_couzin_phases_with_point_agents(dr_o, want):
-    """biology.md, Couzin et al. 2002 zonal model: swarm at Δr_o = 0, torus at a small Δr_o with a
+    """Couzin et al. 2002 (J Theor Biol 218:1) zonal model: swarm at Δr_o = 0, torus at a small Δr_o with a
     large Δr_a (14), parallel at a large Δr_o; classified by the Tunstrøm et al. 2013 thresholds
     (swarm O_p, O_r < 0.35; mill O_r > 0.65, O_p < 0.35; polarized O_p > 0.65, O_r < 0.35), in
     most of three seeds."""
@@ -79,7 +79,7 @@ def reynolds_run():
 
 
 def test_reynolds_school_of_swimmers_is_polarized_and_spaced(reynolds_run):
-    """biology.md: Tunstrøm polarization O_p > 0.8 over the last 10 s of 30 s (200 swimming
+    """Tunstrøm et al. 2013 polarization O_p > 0.8 over the last 10 s of 30 s (200 swimming
     bodies under the reynolds rule set, with waypoints and an obstacle); mean nearest-neighbour
     distance 0.5–1.5 BL (Pitcher & Partridge 1979: spacing ≈ 0.9–1.1 BL)."""
     _, r = reynolds_run
@@ -90,7 +90,7 @@ def test_reynolds_school_of_swimmers_is_polarized_and_spaced(reynolds_run):
 
 
 def test_reynolds_school_keeps_a_minimum_approach_distance(reynolds_run):
-    """biology.md (Partridge et al. 1980: fish keep a minimum approach distance): no two centres of
+    """Partridge et al. 1980 (fish keep a minimum approach distance): no two centres of
     mass closer than 0.2 L, sampled every 20 ms over the whole 30 s."""
     _, r = reynolds_run
     assert r["min_gap"].min() > 0.2 * L * (1 - 0.05)

@@ -15,7 +15,7 @@ ANGLES = st.lists(st.floats(-1.2, 1.2), min_size=20, max_size=20)
 
 
 def test_added_mass_follows_lighthill():
-    """biology.md, Lighthill: added mass per unit length m(x) = ¼·π·ρ·s(x)²·β,
+    """Lighthill 1960 (J Fluid Mech 9:305): added mass per unit length m(x) = ¼·π·ρ·s(x)²·β,
     and body mass per unit length ρ_b·π·(half width)·(depth/2), from the profile table."""
     body = Body(segments=40)
     t = bodymod.build_tables(body)
@@ -102,7 +102,7 @@ def test_envelopes_are_normalised_with_consistent_slopes(mode):
 
 
 def test_envelopes_order_by_propulsion_mode():
-    """Gates Table 1 / biology.md (Gillis 1998; Jayne & Lauder 1995): the anguilliform wave
+    """Gates Table 1 (Gillis 1998, JEB 201:949; Jayne & Lauder 1995, JEB 198:585): the anguilliform wave
     involves the whole body, the carangiform only its rear; the snout barely moves in carangiform."""
     mid = {m: envelope(m, np.array([0.5]))[0][0] for m in PROPULSION_MODES}
     assert mid["anguilliform"] > mid["subcarangiform"] > mid["carangiform"] > mid["thunniform"]

@@ -23,7 +23,7 @@ def test_turn_reaches_the_commanded_heading(angle):
 
 
 def test_fast_turn_radius():
-    """Webb 1983 (biology.md: 0.11–0.18 L): in a fast 90° turn the centre-of-mass path has a
+    """Webb 1983 (JEB 102:115: 0.11–0.18 L): in a fast 90° turn the centre-of-mass path has a
     minimum radius of curvature between 0.1 and 1 L."""
     r = measure.turn(np.radians(90), frequency=6.0, strength=1.0)
     assert 0.1 <= r.min_radius / 0.3 <= 1.0
@@ -44,14 +44,14 @@ def escapes():
 
 
 def test_rapid_start_acceleration(escapes):
-    """Webb 1978, Harper & Blake 1990 (biology.md: 22.7–245 m/s²): peak acceleration of a
+    """Webb 1978 (JEB 74:211), Harper & Blake 1990 (JEB 150:321) (22.7–245 m/s²): peak acceleration of a
     rapid start from cruising, L = 0.3 m, between 20 and 150 m/s²."""
     for a, r in escapes.items():
         assert 20.0 <= r.peak_acceleration <= 150.0, (a, r.peak_acceleration)
 
 
 def test_rapid_start_speed(escapes):
-    """Harper & Blake 1990 (biology.md: escapes end at 7–19 BL/s): speed at least 5 BL/s
+    """Harper & Blake 1990 (JEB 150:321: escapes end at 7–19 BL/s): speed at least 5 BL/s
     0.2 s after the start, and below the 10 BL/s burst maximum of Videler & Wardle 1991."""
     for a, r in escapes.items():
         assert 5.0 <= r.speed_at / 0.3 <= 10.0, (a, r.speed_at)
@@ -71,7 +71,7 @@ def test_rapid_start_flexibility(escapes):
 
 
 def test_rapid_start_stages_scale_with_length(escapes):
-    """Webb 1978 (biology.md: stage durations scale linearly with length): stages 1 and 2
+    """Webb 1978 (JEB 74:211: stage durations scale linearly with length): stages 1 and 2
     together last 30–120 ms at L = 0.3 m, and half as long at L = 0.15 m."""
     t3 = escapes[90].stage_time
     assert 0.030 <= t3 <= 0.120

@@ -71,7 +71,7 @@ def test_buffer_grows_for_a_dense_clump():
 
 def test_blind_sector_hides_the_fish_behind():
     """A fish facing +x with a 270° field of view does not see one straight behind it,
-    but does see one at its side (Couzin et al. 2002, biology.md: blind sector 360° − α)."""
+    but does see one at its side (Couzin et al. 2002, J Theor Biol 218:1: blind sector 360° − α)."""
     pos = np.array([[0.0, 0, 0], [-1.0, 0, 0], [0.0, 1.0, 0]])
     head = np.array([[1.0, 0, 0], [1.0, 0, 0], [1.0, 0, 0]])
     nl = neighbours(pos, 2.0, head, 270.0)

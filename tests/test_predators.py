@@ -1,4 +1,4 @@
-"""Predator–prey acceptance (issue 4), point-agent prey and predator, against biology.md.
+"""Predator–prey acceptance (issue 4), point-agent prey and predator, against the papers cited below.
 
 30 s runs of three seeds (each with a control without flee or startle) are shared by the
 tests below; the emergent measures pool the seeds, since one pass of a predator is chaotic.
@@ -29,7 +29,7 @@ def config(seed: int, flee: bool = True) -> dict:
             "model": "reynolds",
             "reynolds": {"separation": {"radius": 1.2}},  # a tight bait ball: 1.2 BL, not the default 1.5
             "arbiter": {"startle": STARTLE},
-            "point": {"burst": 5.0},  # 15 BL/s: biology.md, flash expansion 10–20 BL/s
+            "point": {"burst": 5.0},  # 15 BL/s: flash expansion 10–20 BL/s (Partridge 1982)
             "predator": {"target": "nearest", "cruise": 1.0, "sprint_speed": 3.0, "sprint_distance": 3.0,
                          "sprint_time": 1.5, "rest_time": 3.0, "stop": STOP},
             "species": {} if flee else {"sprat": {"reynolds": {"flee": {"weight": 0.0}}, "arbiter": {"startle": 0.0}}},
@@ -71,7 +71,7 @@ def attack_times(r):
 
 
 def test_prey_inside_startle_distance_rapid_start_and_events_record_it(runs):
-    """biology.md, fast starts: prey that perceive the predator within the startle distance
+    """Fast starts (Domenici & Blake 1993): prey that perceive the predator within the startle distance
     make rapid starts, each recorded as a rapid_start event; no rapid start without a threat."""
     sc, r = runs[True]
     ev = r["events"]
@@ -90,7 +90,7 @@ def test_prey_inside_startle_distance_rapid_start_and_events_record_it(runs):
 
 
 def test_escape_directions_mostly_90_to_180_degrees_from_the_threat(all_runs):
-    """biology.md (Domenici et al. 2011): escapes mostly 90°–180° from the stimulus (all seeds)."""
+    """Domenici et al. 2011 (J Exp Biol 214:2463): escapes mostly 90°–180° from the stimulus (all seeds)."""
     angles = []
     for seed in SEEDS:
         sc, r = all_runs[seed, True]
@@ -107,7 +107,7 @@ def test_escape_directions_mostly_90_to_180_degrees_from_the_threat(all_runs):
 
 
 def test_distance_to_nearby_prey_rises_within_one_second_of_an_attack(all_runs):
-    """biology.md, flash expansion (Partridge 1982): within 1 s of an attack the mean distance
+    """Flash expansion (Partridge 1982): within 1 s of an attack the mean distance
     from the predator to the prey near it (its 10 nearest live prey) rises above its value at
     the attack, and by more than in the same runs without flee and startle (attacks of all seeds)."""
 
@@ -134,7 +134,7 @@ def test_distance_to_nearby_prey_rises_within_one_second_of_an_attack(all_runs):
         without.append(rise(rc, onsets))
     with_flee, without = np.concatenate(with_flee), np.concatenate(without)
     assert with_flee.size >= 3 and without.size >= 3
-    # an attack from the blind sector behind the school is noticed late (biology.md), so most
+    # an attack from the blind sector behind the school is noticed late (Couzin et al. 2002), so most
     # attacks, not all, open the gap within the second
     assert np.mean(with_flee > 0) > 0.5 and with_flee.mean() > 0, with_flee
     assert with_flee.mean() > without.mean(), (with_flee, without)
@@ -156,7 +156,7 @@ def test_captures_are_recorded_and_the_caught_prey_stop(runs):
 
 
 def test_polarization_recovers_within_10_s_after_the_predator_leaves(all_runs):
-    """biology.md, predator response (Hall et al. 1986: the school re-forms behind the predator);
+    """Predator response (Hall, Wardle & MacLennan 1986: the school re-forms behind the predator);
     Tunstrøm et al. 2013 order parameter: polarization above 0.6 within 10 s of the predator
     leaving, in most seeds."""
     assert sum(_recovers(all_runs[seed, True][1]) for seed in SEEDS) >= 2

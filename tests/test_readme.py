@@ -12,7 +12,7 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 
 def test_readme_example_swims_one_fish():
     """Issue 2 Interface: the README example swims one fish and prints its speed and a
-    Strouhal number inside the cruising band 0.2–0.4 of biology.md (Taylor et al. 2003)."""
+    Strouhal number inside the cruising band 0.2–0.4 (Taylor, Nudds & Thomas 2003, Nature 425:707)."""
     code = re.search(r"```python\n(.*?)```", README.read_text(), re.S).group(1)
     out = io.StringIO()
     with contextlib.redirect_stdout(out):

@@ -113,7 +113,7 @@ def test_prioritised_sum_gives_avoidance_the_budget_first():
 
 
 def test_couzin_zones_and_turn_limit():
-    """biology.md, Couzin et al. 2002: repulsion overrides; else ½(d_o + d_a)."""
+    """Couzin et al. 2002 (J Theor Biol 218:1): repulsion overrides; else ½(d_o + d_a)."""
     pos = np.array([[0.0, 0, 0], [0.5, 0, 0], [3.0, 0, 0]])
     v = np.array([X, [0, 1.0, 0], [0, 1.0, 0]])
     nl = neighbours(pos, 20.0)

@@ -1,4 +1,4 @@
-"""Steady swimming against biology.md (issue 2, Acceptance: Steady swimming, Recoil)."""
+"""Steady swimming against the published figures each test cites (issue 2, Acceptance: Steady swimming, Recoil)."""
 
 from __future__ import annotations
 
@@ -30,26 +30,26 @@ def test_terminal_speed_within_5_s(carangiform):
 
 
 def test_speed_rises_linearly_with_frequency(carangiform):
-    """Bainbridge 1958 (biology.md): speed rises linearly with tail-beat frequency (Pearson r > 0.99)."""
+    """Bainbridge 1958 (J Exp Biol 35:109): speed rises linearly with tail-beat frequency (Pearson r > 0.99)."""
     _, r = carangiform
     assert np.corrcoef(r.frequency, r.speed)[0, 1] > 0.99
 
 
 def test_strouhal_number_of_cruising(carangiform):
-    """Taylor et al. 2003 (biology.md): St = f·A/U between 0.2 and 0.4, A the simulated
+    """Taylor, Nudds & Thomas 2003 (Nature 425:707): St = f·A/U between 0.2 and 0.4, A the simulated
     peak-to-peak tail excursion, at every frequency."""
     _, r = carangiform
     assert np.all((0.2 <= r.strouhal) & (r.strouhal <= 0.4)), r.strouhal
 
 
 def test_speed_at_5_hz(carangiform):
-    """Bainbridge 1958 (biology.md: 2.75 BL/s at 5 Hz): speed at 5 Hz between 1.5 and 4 BL/s."""
+    """Bainbridge 1958 (J Exp Biol 35:109: 2.75 BL/s at 5 Hz): speed at 5 Hz between 1.5 and 4 BL/s."""
     length, r = carangiform
     assert 1.5 <= r.speed[FREQS.index(5.0)] / length <= 4.0
 
 
 def test_head_recoil(carangiform):
-    """Jayne & Lauder 1995 (biology.md: snout 0.004–0.012 L): the head's lateral excursion
+    """Jayne & Lauder 1995 (JEB 198:585: snout 0.004–0.012 L): the head's lateral excursion
     during steady swimming is between 0.004 and 0.03 L."""
     length, r = carangiform
     assert np.all((0.004 <= r.head_excursion / length) & (r.head_excursion / length <= 0.03)), r.head_excursion
@@ -62,7 +62,7 @@ def test_flexibility_limit_holds_in_steady_swimming(carangiform):
 
 
 def test_anguilliform_slip_ratio():
-    """Carling et al. 1998 (biology.md: U/V ≈ 0.77 for anguilliform): slip ratio between 0.5 and 0.9,
+    """Carling et al. 1998 (JEB 201:3143: U/V ≈ 0.77 for anguilliform): slip ratio between 0.5 and 0.9,
     with a Strouhal number still between 0.2 and 0.4 (Borazjani & Sotiropoulos: eel ≈ 0.45 at low Re)."""
     r = steady_swim([2.0, 4.0, 6.0], propulsion="anguilliform", duration=6.0)
     assert np.all((0.5 <= r.slip) & (r.slip <= 0.9)), r.slip
@@ -71,7 +71,7 @@ def test_anguilliform_slip_ratio():
 
 @pytest.mark.parametrize("mode", ["subcarangiform", "thunniform"])
 def test_other_modes_swim_in_the_cruising_band(mode):
-    """Taylor et al. 2003 (biology.md): every propulsion mode cruises at St 0.2–0.4 at 3–6 Hz."""
+    """Taylor, Nudds & Thomas 2003 (Nature 425:707): every propulsion mode cruises at St 0.2–0.4 at 3–6 Hz."""
     r = steady_swim([3.0, 6.0], propulsion=mode, duration=6.0)
     assert np.all((0.2 <= r.strouhal) & (r.strouhal <= 0.4)), r.strouhal
     assert np.all(r.speed > 0)

@@ -41,7 +41,7 @@ def _cgroup_limit() -> int | None:
     except OSError:
         return None
     for line in lines:
-        _, controllers, path = line.split(":", 2)
+        _, controllers, path = (line.split(":", 2) + ["", ""])[:3]
         try:
             if controllers == "":  # v2: "0::/path", "quota period" or "max period"
                 quota, period = (_CGROUP / path.lstrip("/") / "cpu.max").read_text().split()
@@ -50,10 +50,10 @@ def _cgroup_limit() -> int | None:
                 quota, period = (d / "cpu.cfs_quota_us").read_text(), (d / "cpu.cfs_period_us").read_text()
             else:
                 continue
+            if quota.strip() not in ("max", "-1") and float(period) > 0:
+                return max(1, math.ceil(float(quota) / float(period)))
         except (OSError, ValueError):
             continue
-        if quota.strip() not in ("max", "-1") and float(period) > 0:
-            return max(1, math.ceil(float(quota) / float(period)))
     return None
 
 

@@ -41,6 +41,10 @@ if "PYTEST_XDIST_WORKER_COUNT" in os.environ:
 
 from school.threads import using  # noqa: E402 - numba starts here, after its pool size is set
 
+# tests that import `tests.conftest` get this module: pytest-xdist's workers cannot import the
+# `tests` directory as a package, and a second copy would run this file again
+sys.modules.setdefault("tests.conftest", sys.modules[__name__])
+
 
 @pytest.fixture
 def write_toml(tmp_path):

@@ -100,6 +100,20 @@ class _GroupState:
     predator: Optional[PredatorState] = None
 
 
+def _smooth_vel(g, rows):
+    """Velocity along the heading at the current speed (N, 3) m/s: the tail beat's sideways wobble removed."""
+    return g.heading[rows] * np.linalg.norm(g.velocity[rows], axis=1)[:, None]
+
+
+def _reach(cfg, L):
+    """Neighbour search radius (m) and k nearest (None: all) of a group's rule set."""
+    if cfg.model == "couzin":
+        c = cfg.couzin
+        return (c.repulsion + c.orientation_width + c.attraction_width) * L.max(), None
+    r = cfg.reynolds
+    return max(r.separation.radius, r.alignment.radius, r.cohesion.radius) * L.max(), r.k_nearest or None
+
+
 def _unit(v):
     n = np.linalg.norm(v, axis=1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -200,6 +214,8 @@ class Behaviour:
             return self._update(groups, time, rng)
 
     def _update(self, groups, time: float, rng: np.random.Generator) -> Events:
+        """One update of every group: predators first (their captures remove prey from this very
+        update), then each prey group; dead fish stop."""
         dt = self.period if self._last is None else max(time - self._last, 1e-9)
         self._last = time
         self._next = time + self.period
@@ -207,121 +223,111 @@ class Behaviour:
         active = [self.config_for(g.name).model != "none" for g in groups]
         states = [self._group_state(g, self.config_for(g.name), rng) if a else None for g, a in zip(groups, active)]
         events: list[Events] = []
-
         preys = [k for k, g in enumerate(groups) if g.role != "predator"]
         preds = [k for k, g in enumerate(groups) if g.role == "predator"]
-
-        def smooth_vel(g, rows):
-            return g.heading[rows] * np.linalg.norm(g.velocity[rows], axis=1)[:, None]
-
         # every live predator, as the prey see them
         p_rows = [np.flatnonzero(groups[k].alive) for k in preds]
         pred_pos = np.concatenate([groups[k].position[r] for k, r in zip(preds, p_rows)] + [np.zeros((0, 3))])
-        pred_vel = np.concatenate([smooth_vel(groups[k], r) for k, r in zip(preds, p_rows)] + [np.zeros((0, 3))])
-
-        # ---- predators first: captures remove prey from this very update
+        pred_vel = np.concatenate([_smooth_vel(groups[k], r) for k, r in zip(preds, p_rows)] + [np.zeros((0, 3))])
         for k, rows in zip(preds, p_rows):
-            if not active[k]:
-                continue
-            g, st, cfg = groups[k], states[k], self.config_for(groups[k].name)
-            prey_sets = [(q, np.flatnonzero(groups[q].alive)) for q in preys]
-            prey_pos = np.concatenate([groups[q].position[r] for q, r in prey_sets] + [np.zeros((0, 3))])
-            prey_vel = np.concatenate([smooth_vel(groups[q], r) for q, r in prey_sets] + [np.zeros((0, 3))])
-            owner = np.concatenate([np.full(r.shape[0], q) for q, r in prey_sets] + [np.zeros(0, int)]).astype(int)
-            local = np.concatenate([r for _, r in prey_sets] + [np.zeros(0, int)]).astype(int)
-            ps, pc = st.predator, cfg.predator
-            L = g.length[rows]
-            sub = PredatorState(ps.sprint_start[rows], ps.rest_until[rows], ps.last_capture[rows])
-            _, point, aim_vel, dist = choose_targets(g.position[rows], L, prey_pos, prey_vel, pc.target, pc.detection)
-            want, _ = pursue(g.position[rows], g.heading[rows], L, point, aim_vel, dist, pc, sub, time)
-            # catches
-            hunting = time >= pc.start and (pc.stop is None or time < pc.stop)
-            ready = np.full(rows.shape[0], hunting) & (time - sub.last_capture >= pc.handling_time)
-            pi, qi = captures(snout(g.position[rows], g.heading[rows], L), L, prey_pos, pc.capture_radius, ready)
-            for a, b in zip(pi, qi):
-                gq = groups[owner[b]]
-                gq.alive[local[b]] = False
-                events.append(Events.of(time, owner[b], [local[b]], EVENT_CAPTURE, [rows[a]]))
-            sub.last_capture[pi] = time
-            sub.rest_until[pi] = time + pc.rest_time  # a pass after a catch
-            sub.sprint_start[pi] = -np.inf
-            ps.sprint_start[rows], ps.rest_until[rows], ps.last_capture[rows] = sub.sprint_start, sub.rest_until, sub.last_capture
-            # world avoidance outranks the chase
-            vel = smooth_vel(g, rows)
-            cruise = pc.cruise * L
-            ctx = RuleContext(g.position[rows], vel, g.heading[rows], L, cruise, world=self.world, dt=dt, time=time)
-            req = np.zeros((3, rows.shape[0], 3))
-            RULES["obstacles"].apply(ctx, cfg.obstacles, req[0])
-            RULES["containment"].apply(ctx, cfg.containment, req[1])
-            req[2] = want - vel
-            desired = vel + prioritised_sum(req, np.linalg.norm(want, axis=1) + cfg.reynolds.max_steer * cruise)
-            lo = 0.5 * cruise
-            hi = pc.sprint_speed * L
-            self._arbitrate(g, rows, desired, cfg, st, time, events, k, speed_range=(lo, hi))
-
-        # ---- prey
+            if active[k]:
+                self._hunt(groups, k, rows, preys, states[k], time, dt, events)
         for k in preys:
-            if not active[k]:
-                continue
-            g, st, cfg = groups[k], states[k], self.config_for(groups[k].name)
-            n = g.n
-            # draws for all n fish, in a fixed order, whoever is alive
-            wander_noise = rng.standard_normal((n, 3))
-            couzin_noise = rng.standard_normal((n, 3))
-            uniforms = rng.uniform(0.0, 1.0, (n, 2))
-            rows = np.flatnonzero(g.alive)
-            self._dead(g)
-            if rows.shape[0] == 0:
-                continue
-            L = g.length[rows]
-            base = g.cruise_speed[rows] if g.kind == POINT else cfg.arbiter.speed * L
-            cruise = base * st.arbiter.speed_factor[rows]
-            pos = np.ascontiguousarray(g.position[rows], dtype=float)
-            head = np.ascontiguousarray(g.heading[rows], dtype=float)
-            vel = smooth_vel(g, rows)
-            is_couzin = cfg.model == "couzin"
-            fov = cfg.couzin.field_of_view if is_couzin else cfg.reynolds.field_of_view
-            cos_half = float(np.cos(np.radians(0.5 * fov)))
-            if is_couzin:
-                c = cfg.couzin
-                radius = (c.repulsion + c.orientation_width + c.attraction_width) * L.max()
-                k_near = None
-            else:
-                r = cfg.reynolds
-                radius = max(r.separation.radius, r.alignment.radius, r.cohesion.radius) * L.max()
-                k_near = r.k_nearest or None  # 0: no topological limit
-            with self.timer("neighbours"):
-                nbr = neighbours(pos, radius, head, fov, k_max=cfg.neighbours.k_max, k_nearest=k_near)
-            ctx = RuleContext(pos, vel, head, L, cruise, nbr, pred_pos, pred_vel, self.world, dt, time,
-                              st.goal_target[rows], st.wander[rows], wander_noise[rows], cos_half)
-            if is_couzin:
-                vdir = _unit(vel)
-                vdir = np.where(np.linalg.norm(vdir, axis=1, keepdims=True) > 0, vdir, head)
-                # flee and world avoidance bend the zonal direction before the turn limit
-                req = np.zeros((3, rows.shape[0], 3))
-                RULES["obstacles"].apply(ctx, cfg.obstacles, req[0])
-                RULES["containment"].apply(ctx, cfg.containment, req[1])
-                RULES["flee"].apply(ctx, cfg.flee, req[2])
-                extra = prioritised_sum(req, cfg.reynolds.max_steer * cruise) if req.any() else None
-                d = couzin_direction(pos, vdir, head, L, nbr, cfg.couzin, couzin_noise[rows], dt, extra, cruise)
-                desired = d * cruise[:, None]
-            else:
-                desired = vel + reynolds_steering(ctx, cfg)
-                st.goal_target[rows] = ctx.goal_target
-                st.wander[rows] = ctx.wander_state
-            threat_dist = threat_yaw = None
-            if pred_pos.shape[0]:
-                threat_dist, which = perceived_threat(pos, head, pred_pos, cos_half, cfg.flee.rear_detection)
-                to = pred_pos[np.maximum(which, 0)] - pos
-                threat_yaw = np.arctan2(to[:, 1], to[:, 0])
-            point = g.kind == POINT
-            speed_range = (cruise, cruise) if point else (cfg.arbiter.min_speed * L, cfg.arbiter.max_speed * L)
-            self._arbitrate(g, rows, desired, cfg, st, time, events, k, threat_dist, threat_yaw,
-                            uniforms[rows], speed_range=speed_range)
+            if active[k]:
+                self._prey(groups[k], k, states[k], pred_pos, pred_vel, time, dt, rng, events)
         for k in preds:
             if active[k]:
                 self._dead(groups[k])
         return Events.concat(events)
+
+    def _hunt(self, groups, k, rows, preys, st, time, dt, events) -> None:
+        """Predator group ``k``: target choice, pursuit, captures, then world avoidance over the chase."""
+        g, cfg = groups[k], self.config_for(groups[k].name)
+        prey_sets = [(q, np.flatnonzero(groups[q].alive)) for q in preys]
+        prey_pos = np.concatenate([groups[q].position[r] for q, r in prey_sets] + [np.zeros((0, 3))])
+        prey_vel = np.concatenate([_smooth_vel(groups[q], r) for q, r in prey_sets] + [np.zeros((0, 3))])
+        owner = np.concatenate([np.full(r.shape[0], q) for q, r in prey_sets] + [np.zeros(0, int)]).astype(int)
+        local = np.concatenate([r for _, r in prey_sets] + [np.zeros(0, int)]).astype(int)
+        ps, pc = st.predator, cfg.predator
+        L = g.length[rows]
+        sub = PredatorState(ps.sprint_start[rows], ps.rest_until[rows], ps.last_capture[rows])
+        _, point, aim_vel, dist = choose_targets(g.position[rows], L, prey_pos, prey_vel, pc.target, pc.detection)
+        want, _ = pursue(g.position[rows], g.heading[rows], L, point, aim_vel, dist, pc, sub, time)
+        hunting = time >= pc.start and (pc.stop is None or time < pc.stop)
+        ready = np.full(rows.shape[0], hunting) & (time - sub.last_capture >= pc.handling_time)
+        pi, qi = captures(snout(g.position[rows], g.heading[rows], L), L, prey_pos, pc.capture_radius, ready)
+        for a, b in zip(pi, qi):
+            groups[owner[b]].alive[local[b]] = False
+            events.append(Events.of(time, owner[b], [local[b]], EVENT_CAPTURE, [rows[a]]))
+        sub.last_capture[pi] = time
+        sub.rest_until[pi] = time + pc.rest_time  # a pass after a catch
+        sub.sprint_start[pi] = -np.inf
+        ps.sprint_start[rows], ps.rest_until[rows], ps.last_capture[rows] = sub.sprint_start, sub.rest_until, sub.last_capture
+        # world avoidance outranks the chase
+        vel = _smooth_vel(g, rows)
+        cruise = pc.cruise * L
+        ctx = RuleContext(g.position[rows], vel, g.heading[rows], L, cruise, world=self.world, dt=dt, time=time)
+        req = np.zeros((3, rows.shape[0], 3))
+        RULES["obstacles"].apply(ctx, cfg.obstacles, req[0])
+        RULES["containment"].apply(ctx, cfg.containment, req[1])
+        req[2] = want - vel
+        desired = vel + prioritised_sum(req, np.linalg.norm(want, axis=1) + cfg.reynolds.max_steer * cruise)
+        self._arbitrate(g, rows, desired, cfg, st, time, events, k, speed_range=(0.5 * cruise, pc.sprint_speed * L))
+
+    def _prey(self, g, k, st, pred_pos, pred_vel, time, dt, rng, events) -> None:
+        """Prey group ``k``: neighbours, the rule set, the threat, then the arbiter writes its commands."""
+        cfg = self.config_for(g.name)
+        n = g.n
+        # draws for all n fish, in a fixed order, whoever is alive
+        wander_noise = rng.standard_normal((n, 3))
+        couzin_noise = rng.standard_normal((n, 3))
+        uniforms = rng.uniform(0.0, 1.0, (n, 2))
+        rows = np.flatnonzero(g.alive)
+        self._dead(g)
+        if rows.shape[0] == 0:
+            return
+        L = g.length[rows]
+        base = g.cruise_speed[rows] if g.kind == POINT else cfg.arbiter.speed * L
+        cruise = base * st.arbiter.speed_factor[rows]
+        pos = np.ascontiguousarray(g.position[rows], dtype=float)
+        head = np.ascontiguousarray(g.heading[rows], dtype=float)
+        vel = _smooth_vel(g, rows)
+        is_couzin = cfg.model == "couzin"
+        fov = cfg.couzin.field_of_view if is_couzin else cfg.reynolds.field_of_view
+        cos_half = float(np.cos(np.radians(0.5 * fov)))
+        radius, k_near = _reach(cfg, L)
+        with self.timer("neighbours"):
+            nbr = neighbours(pos, radius, head, fov, k_max=cfg.neighbours.k_max, k_nearest=k_near)
+        ctx = RuleContext(pos, vel, head, L, cruise, nbr, pred_pos, pred_vel, self.world, dt, time,
+                          st.goal_target[rows], st.wander[rows], wander_noise[rows], cos_half)
+        if is_couzin:
+            desired = self._couzin_desired(ctx, cfg, couzin_noise[rows], dt)
+        else:
+            desired = vel + reynolds_steering(ctx, cfg)
+            st.goal_target[rows] = ctx.goal_target
+            st.wander[rows] = ctx.wander_state
+        threat_dist = threat_yaw = None
+        if pred_pos.shape[0]:
+            threat_dist, which = perceived_threat(pos, head, pred_pos, cos_half, cfg.flee.rear_detection)
+            to = pred_pos[np.maximum(which, 0)] - pos
+            threat_yaw = np.arctan2(to[:, 1], to[:, 0])
+        speed_range = (cruise, cruise) if g.kind == POINT else (cfg.arbiter.min_speed * L, cfg.arbiter.max_speed * L)
+        self._arbitrate(g, rows, desired, cfg, st, time, events, k, threat_dist, threat_yaw,
+                        uniforms[rows], speed_range=speed_range)
+
+    @staticmethod
+    def _couzin_desired(ctx, cfg, noise, dt) -> np.ndarray:
+        """Couzin's zonal direction at the cruising speed, bent first by flee and world avoidance."""
+        vdir = _unit(ctx.velocity)
+        vdir = np.where(np.linalg.norm(vdir, axis=1, keepdims=True) > 0, vdir, ctx.heading)
+        req = np.zeros((3, ctx.n, 3))
+        RULES["obstacles"].apply(ctx, cfg.obstacles, req[0])
+        RULES["containment"].apply(ctx, cfg.containment, req[1])
+        RULES["flee"].apply(ctx, cfg.flee, req[2])
+        extra = prioritised_sum(req, cfg.reynolds.max_steer * ctx.cruise) if req.any() else None
+        d = couzin_direction(ctx.position, vdir, ctx.heading, ctx.length, ctx.nbr, cfg.couzin, noise, dt, extra,
+                             ctx.cruise)
+        return d * ctx.cruise[:, None]
 
     # ----------------------------------------------------------------- helpers
     def _arbitrate(self, g, rows, desired, cfg, st, time, events, k, threat_dist=None, threat_yaw=None,

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import platform
 import tempfile
 import time
@@ -47,6 +46,7 @@ def main(argv=None) -> int:
     from school.scenario import build
     from school.simulation import max_dt
     from school.species import Body
+    from school import threads
     from school.timing import PhaseTimer
 
     body = Body(segments=args.segments)
@@ -123,8 +123,7 @@ def main(argv=None) -> int:
         "overhead_wall": overhead_wall, "overhead_recorder": overhead_own, "overhead_cpu": overhead_cpu,
         "bytes_per_frame": size / (frames + 1), "limit": 0.15,
         "pass": bool(overhead_own + ck_per_step <= 0.15),
-        "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
-                    "numba_threads": int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1))},
+        "machine": {"python": platform.python_version(), "cpus": threads.cores(), "numba_threads": threads.current()},
     }
     print(f"{args.fish} fish × {args.segments} segments, dt {dt:g} s, {args.frame_rate:g} frames/s "
           f"({spf:.3g} steps/frame), {n_steps} steps")

@@ -54,19 +54,22 @@ class Recording:
         (``school run``; a driving session records frames only).
     metas : list of SpeciesMeta, optional
         Appearance per group (default: the config's); the driving mode passes its own colours.
+    lock : school.io.lock.WriterLock, optional
+        The file's lock, taken (and released) by the caller; by default the recorder takes its own.
 
     Attributes
     ----------
     recorder : school.io.writer.Recorder
     """
 
-    def __init__(self, stage, path, *, flush_seconds: float = 0.5, checkpoints: bool = True, metas=None):
+    def __init__(self, stage, path, *, flush_seconds: float = 0.5, checkpoints: bool = True, metas=None,
+                 lock=None):
         cfg = stage.config
         self.stage = stage
         metas = metas if metas is not None else [species_meta(sp, g) for sp, g in zip(stage.species, stage.groups)]
         self.recorder = Recorder(Path(path), cfg.to_toml(), cfg.simulation.seed, cfg.simulation.dt, metas,
                                  stage.state_dict(), observables=stage.observables(), flush_seconds=flush_seconds,
-                                 compression=cfg.simulation.compression)
+                                 compression=cfg.simulation.compression, lock=lock)
         self.checkpoints = checkpoints
         self._ck_every = max(1, int(round(cfg.simulation.checkpoint_interval / cfg.simulation.dt)))
         self._next_frame = stage.frame_step(0)

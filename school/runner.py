@@ -12,6 +12,15 @@ summary). SIGINT and SIGTERM set a flag checked every step: the loop stops,
 stores a checkpoint and closes the file cleanly. A non-finite state closes the
 file (every earlier frame kept) and raises
 :class:`~school.errors.NonFiniteStateError`.
+
+The output is checked and locked before the stage is built
+(:mod:`school.io.outputs`, :mod:`school.io.lock`): an existing file needs
+``overwrite``, an input never becomes the output, a second writer is refused.
+A write the OS refuses (a full disk, a file too large) ends the run with a
+:class:`~school.errors.WriteError`; the file keeps every flushed frame. A
+resume writes ``RUN.h5.resume`` beside the original and replaces it only once
+that holds every kept frame and a checkpoint, so a failed resume leaves the
+original as it was and nothing else.
 """
 
 from __future__ import annotations
@@ -19,6 +28,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+import sys
 import threading
 import time as _time
 from contextlib import contextmanager
@@ -26,8 +36,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .config import Scenario, load_config, parse_config
-from .errors import NonFiniteStateError, SchoolError
+from .errors import NonFiniteStateError, SchoolError, WriteError, os_message
 from .io import checkpoint as ckpt
+from .io.lock import WriterLock
 from .timing import NULL_TIMER
 
 
@@ -134,71 +145,190 @@ class _Progress:
             self.bar.close()
 
 
-def _open_resume(path: Path):
-    """The run to continue: (open Run, state, frames, step, events) of its newest valid checkpoint."""
+def _open_resume(path: Path, given: Scenario | None = None):
+    """The run to continue: (open Run, state, frames, step, events) of its newest intact checkpoint.
+
+    ``given``: the config passed with ``--resume``, which must equal the file's. A damaged slot, or
+    one that needs data past the end of a truncated file, is skipped for the other (one line on stderr).
+    """
     from .io.reader import open_run
 
-    run = open_run(path)  # clear error for a foreign or broken file
-    st = run.status
-    if st["closed_cleanly"] and st["stop_reason"] == "completed":
-        n, t = run.n_frames, run.duration
+    run = open_run(path, truncated=True)  # clear error for a foreign or broken file
+    try:
+        return (run,) + _intact_checkpoint(run, given)
+    except BaseException:
         run.close()
+        raise
+
+
+def _intact_checkpoint(run, given: Scenario | None) -> tuple:
+    """(state, frames, step, events) of the newest slot of ``run`` that reads back whole."""
+    path, st = run.path, run.status
+    cfg = run.config
+    if given is not None and (diff := _difference(given, cfg)) is not None:
+        key, a, b = diff
+        raise SchoolError(f"{path}: {key} = {a!r} in the given config, {b!r} in the run file; a resume "
+                          "continues the run's own config (allowed: the same config, or none)")
+    if st["closed_cleanly"] and st["stop_reason"] == "completed" and run.cut is None:
+        n, t = run.n_frames, run.duration
         raise SchoolError(f"{path}: the run is already complete ({n} frames, t = {t:g} s); nothing to resume "
                           "(allowed: a run that was interrupted or killed)")
-    slot = ckpt.latest_slot(run.f, max_frames=run.n_frames)
-    if slot is None:
-        run.close()
+    slots = ckpt.valid_slots(run.f, max_frames=run.n_frames)
+    if not slots:
         raise SchoolError(f"{path}: no checkpoint to resume from (allowed: a run file written by `school run`)")
-    g, meta = slot
+    dt = cfg.simulation.dt
+    skipped = []
+    for g, meta in slots:
+        name = f"{g.name.rsplit('/', 1)[-1]} (t = {int(meta[2]) * dt:g} s)"
+        if run.short and (cut := _slot_past_end(run, g, meta)) is not None:
+            skipped.append(f"checkpoint {name} needs {cut}, past the end of the truncated file")
+            continue
+        try:
+            state = ckpt.read_slot(g, meta)
+        except (ckpt.DamagedCheckpoint, OSError, RuntimeError, ValueError) as exc:
+            skipped.append(f"checkpoint {name} is damaged ({str(exc).splitlines()[0] if str(exc) else exc!r})")
+            continue
+        if skipped:
+            print(f"school: {path}: {skipped[0]}; resuming from checkpoint {name}", file=sys.stderr)
+        n_events = min(int(meta[3]), run.f["events/time"].shape[0])
+        return state, int(meta[1]), int(meta[2]), n_events
+    raise SchoolError(f"{path}: no intact checkpoint to resume from: {'; '.join(skipped)} "
+                      "(allowed: a run file with an intact checkpoint)")
+
+
+def _slot_past_end(run, g, meta) -> str | None:
+    """What a resume from slot ``g`` of a truncated run would read past its end (see ``integrity.past_end``)."""
+    from .io.integrity import past_end
+
     try:
-        state = ckpt.read_slot(g, meta)
-    except (OSError, KeyError, ValueError, EOFError) as exc:
-        run.close()
-        raise SchoolError(f"{path}: /checkpoint: cannot be read ({exc}); the file is corrupt") from None
-    n_events = min(int(meta[3]), run.f["events/time"].shape[0])
-    return run, state, int(meta[1]), int(meta[2]), n_events
+        needs = ckpt.needs(run.f, g, meta)
+    except (OSError, RuntimeError, KeyError, ValueError):  # metadata past the end, failing fast
+        return "the file's structure"
+    return past_end(run.f, run.extent.size, needs)
 
 
-def _start(config, out, resume: bool, overrides, seed, flush_seconds: float, timer):
-    """Set-up: the stage and its recording, fresh (frame 0 written) or resumed (frames copied, state loaded)."""
-    from .scenario import build
+def _difference(a: Scenario, b: Scenario):
+    """The first key where two configs differ: (key, value in a, value in b), or None.
 
-    old = None
+    dt, the species and their counts come first: they decide whether a stored state fits at all.
+    """
+    da, db = a.model_dump(mode="json"), b.model_dump(mode="json")
+    first = [("simulation.dt", da["simulation"]["dt"], db["simulation"]["dt"]),
+             ("species", [sp["name"] for sp in da["species"]], [sp["name"] for sp in db["species"]])]
+    first += [(f"species.{i}.count", x["count"], y["count"]) for i, (x, y) in enumerate(zip(da["species"],
+                                                                                           db["species"]))]
+    for key, x, y in first:
+        if x != y:
+            return key, x, y
+    return _walk_difference(da, db, "")
+
+
+def _walk_difference(x, y, key: str):
+    if isinstance(x, dict) and isinstance(y, dict):
+        for k in list(x) + [k for k in y if k not in x]:
+            d = _walk_difference(x.get(k, "(none)"), y.get(k, "(none)"), f"{key}.{k}" if key else k)
+            if d is not None:
+                return d
+        return None
+    if isinstance(x, list) and isinstance(y, list) and len(x) == len(y):
+        for i, (u, v) in enumerate(zip(x, y)):
+            d = _walk_difference(u, v, f"{key}.{i}")
+            if d is not None:
+                return d
+        return None
+    return None if x == y else (key, x, y)
+
+
+def _start(config, out, resume: bool, overrides, seed, flush_seconds: float, timer, overwrite: bool = False):
+    """Set-up: the stage and its recording, fresh (frame 0 written) or resumed (frames copied, state loaded).
+
+    The output is checked and locked before the stage is built; on any failure here a file this call
+    created is removed (and a resumed original is left as it was).
+    """
     if resume:
         if out is None:
             raise SchoolError("--resume: give the run file to continue (allowed: school run --resume RUN.h5)")
-        out = Path(out)
-        old, state, frames0, step0, events0 = _open_resume(out)
-        cfg = old.config
-    else:
-        cfg, stem = _scenario(config, overrides, seed)
-        out = Path(out) if out is not None else Path("runs") / f"{stem}.h5"
+        return _start_resumed(config, Path(out), overrides, seed, flush_seconds, timer)
+    from .io.outputs import check_output
+    from .recording import Recording
+
+    cfg, stem = _scenario(config, overrides, seed)
+    out = Path(out) if out is not None else Path("runs") / f"{stem}.h5"
+    check_output(out, inputs=[config] if isinstance(config, (str, Path)) else [], overwrite=overwrite)
+    lock = WriterLock.create(out, overwrite=overwrite)
+    recording = None
+    try:
+        stage = _stage(cfg, timer)
+        stage.sim.check_finite()  # a bad initial state never reaches the file
+        recording = Recording(stage, out, flush_seconds=flush_seconds, lock=lock)
+        recording.start()
+        recording.record_initial()
+        recording.checkpoint()
+    except BaseException:
+        if recording is not None:
+            recording.recorder.abandon()
+        lock.release(remove=True)
+        raise
+    return stage, recording, out
+
+
+def _stage(cfg: Scenario, timer):
+    from .scenario import build
+
     stage = build(cfg)
     stage.sim.timer = timer
     if stage.behaviour is not None:
         stage.behaviour.timer = timer
-    if not resume:
-        stage.sim.check_finite()  # a bad initial state never reaches the file
-        recording = stage.recording(out, flush_seconds=flush_seconds)
-        recording.start()
-        recording.record_initial()
-    else:
+    return stage
+
+
+def _start_resumed(config, out: Path, overrides, seed, flush_seconds: float, timer):
+    """Set-up of ``--resume``: lock the original, rebuild its stage from the newest intact checkpoint,
+    write the kept frames and a checkpoint to ``RUN.h5.resume``, then put that in the original's place."""
+    from .recording import Recording
+
+    given = _scenario(config, overrides, seed)[0] if config is not None else None
+    lock_old = WriterLock.existing(out)  # refuses a live file and a read-only one before any work
+    tmp = out.with_name(out.name + ".resume")
+    recording = None
+    try:
+        tmp.unlink(missing_ok=True)  # a killed resume's leftover: we hold the original, so no one writes it
+        lock_new = WriterLock.create(tmp, overwrite=False)
         try:
-            stage.load_state(state)
-        except (KeyError, ValueError) as exc:
-            old.close()
-            raise SchoolError(f"{out}: the checkpoint does not match the config ({exc})") from None
-        # the continued run is written beside the original and replaces it only once it holds every frame
-        recording = stage.recording(out.with_name(out.name + ".resume"), flush_seconds=flush_seconds)
-        try:
-            recording.recorder.copy_frames(old.f, frames0, events0)
-        finally:
-            old.close()
-        recording.recorder.f.flush()
-        os.replace(recording.path, out)
-        recording.recorder.path = out
-        recording.start()
-    recording.checkpoint()
+            old, state, frames0, step0, events0 = _open_resume(out, given)
+            try:
+                cfg = old.config
+                stage = _stage(cfg, timer)
+                if (why := ckpt.mismatch(state, cfg, stage.state_dict())) is not None:
+                    raise SchoolError(f"{out}: the checkpoint does not match the run's config: {why} (allowed: "
+                                      "a run file whose checkpoint its own config wrote)")
+                try:
+                    stage.load_state(state)
+                except (KeyError, ValueError) as exc:
+                    raise SchoolError(f"{out}: the checkpoint does not match the config ({exc})") from None
+                recording = Recording(stage, tmp, flush_seconds=flush_seconds, lock=lock_new)
+                recording.recorder.copy_frames(old.f, frames0, events0)
+            finally:
+                old.close()
+            recording.start()
+            recording.checkpoint()
+            try:
+                os.replace(tmp, out)
+            except OSError as exc:
+                raise SchoolError(os_message(out, exc, "cannot replace the run file with its resumed copy")) \
+                    from None
+        except BaseException as exc:
+            if recording is not None:
+                recording.recorder.abandon()
+            lock_new.release()
+            tmp.unlink(missing_ok=True)
+            if isinstance(exc, WriteError):
+                raise WriteError(f"{out}: the resume failed and left the file as it was: {exc}") from None
+            raise
+    finally:
+        lock_old.release()  # after the replace its file is gone; before it, the original is untouched
+    lock_new.path, lock_new.created = out, False
+    recording.recorder.path = out
     return stage, recording, out
 
 
@@ -269,6 +399,7 @@ def _finish(stage, recording, reason: str, half_step: bool, wall0: float, steps0
     if reason != "completed" and not half_step:
         recording.checkpoint()
     recording.close(reason)
+    recording.recorder.lock.release()
     wall = _time.monotonic() - wall0
     out = recording.path
     with open_run(out, check=False) as r:  # just written and closed by us
@@ -284,18 +415,19 @@ def _finish(stage, recording, reason: str, half_step: bool, wall0: float, steps0
 def run(config: Scenario | str | Path | None, out: str | Path | None = None, resume: bool = False,
         progress: bool = True, *, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None,
         flush_seconds: float = 0.5, max_wall: float | None = None, stop_at: float | None = None,
-        timer=None) -> RunSummary:
+        timer=None, overwrite: bool = False) -> RunSummary:
     """Simulate a scenario and write its run file.
 
     Parameters
     ----------
     config : Scenario, str, Path or None
         A validated scenario or a TOML path (then ``overrides`` and ``seed`` apply).
-        Ignored when ``resume`` is true.
+        With ``resume`` it is optional, and must equal the run file's config.
     out : str or Path, optional
         Run file; default ``runs/<config stem>.h5``. With ``resume``, the file to continue.
     resume : bool
-        Continue ``out`` from its last checkpoint.
+        Continue ``out`` from its newest intact checkpoint (a truncated file from the last
+        checkpoint inside it; the frames after it are recomputed).
     progress : bool
         Show a tqdm bar on stderr.
     overrides : list of str
@@ -311,6 +443,8 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
         to ``simulation.duration``.
     timer : school.timing.PhaseTimer, optional
         Collects the wall time of each phase of the step (benchmarks).
+    overwrite : bool
+        Replace an existing ``out`` (never the config itself, nor a file another writer holds).
 
     Returns
     -------
@@ -319,8 +453,10 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
     Raises
     ------
     SchoolError
-        Bad config or file. ``NonFiniteStateError`` (a SchoolError) after
-        closing the file when a fish's state becomes non-finite.
+        Bad config or file; an existing output without ``overwrite``; a live one.
+        ``NonFiniteStateError`` (a SchoolError) after closing the file when a
+        fish's state becomes non-finite; ``WriteError`` when the OS refuses a
+        write (the file keeps every flushed frame).
     """
     if not 0 < flush_seconds <= 1.0:
         raise SchoolError(f"--flush: {flush_seconds:g} s (allowed: 0 < flush <= 1 s, so a killed run loses at most "
@@ -328,15 +464,18 @@ def run(config: Scenario | str | Path | None, out: str | Path | None = None, res
     if stop_at is not None and not stop_at >= 0:
         raise SchoolError(f"--stop-at: {stop_at} is not a time (allowed: >= 0 s)")
     stage, recording, out = _start(config, out, resume, overrides, seed, flush_seconds,
-                                   NULL_TIMER if timer is None else timer)
-    sim = stage.sim
-    until = _Until(stage, stop_at, max_wall)
-    steps0 = sim.step_index
-    bar = _Progress(progress, stage.total_steps * sim.dt, sim.time, sum(int(g.n) for g in stage.groups))
-    reason, half_step = _loop(stage, recording, until, bar)
-    bar.update(sim.time, sim.step_index - steps0, force=True)
-    bar.close()
-    return _finish(stage, recording, reason, half_step, until.wall0, steps0)
+                                   NULL_TIMER if timer is None else timer, overwrite)
+    try:
+        sim = stage.sim
+        until = _Until(stage, stop_at, max_wall)
+        steps0 = sim.step_index
+        bar = _Progress(progress, stage.total_steps * sim.dt, sim.time, sum(int(g.n) for g in stage.groups))
+        reason, half_step = _loop(stage, recording, until, bar)
+        bar.update(sim.time, sim.step_index - steps0, force=True)
+        bar.close()
+        return _finish(stage, recording, reason, half_step, until.wall0, steps0)
+    finally:
+        recording.recorder.lock.release()
 
 
 __all__ = ["run", "RunSummary"]

@@ -13,6 +13,12 @@ the other intact. Each slot holds
   step of the state, ``events`` the events on disk, ``nbytes`` the length of
   the archive in ``state``.
 
+Besides the stage's arrays the archive holds the run's identity,
+``run/dt`` (s), ``run/species`` (names) and ``run/count`` (fish per species),
+so a resume can check the state against the config it continues
+(:func:`mismatch`). A damaged archive (the zip's CRC-32 or structure) reads as
+:class:`DamagedCheckpoint`, and a resume falls back to the other slot.
+
 Why one archive and not one dataset per array: in SWMR mode no dataset can be
 created after the switch, and the set of state arrays can change during a
 run (the behaviour engine creates its per-species state on its first
@@ -22,6 +28,7 @@ update). A resizable byte dataset holds any state.
 from __future__ import annotations
 
 import io
+import zipfile
 
 import numpy as np
 
@@ -29,6 +36,11 @@ SLOTS = ("slot0", "slot1")
 META = "meta"
 STATE = "state"
 META_LEN = 5
+IDENTITY = ("run/dt", "run/species", "run/count")
+
+
+class DamagedCheckpoint(ValueError):
+    """A slot whose archive cannot be read back (flipped bytes, a torn write)."""
 
 
 def rng_state(rng: np.random.Generator) -> np.ndarray:
@@ -64,9 +76,61 @@ def pack(state: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def unpack(data: np.ndarray) -> dict[str, np.ndarray]:
-    """Inverse of :func:`pack`."""
-    with np.load(io.BytesIO(np.asarray(data, np.uint8).tobytes()), allow_pickle=False) as z:
-        return {k: (z[k][()] if z[k].shape == () else z[k]) for k in z.files}
+    """Inverse of :func:`pack`.
+
+    Raises
+    ------
+    DamagedCheckpoint
+        When the bytes are not the archive :func:`pack` wrote (each member's CRC-32 is checked).
+    """
+    try:
+        with np.load(io.BytesIO(np.asarray(data, np.uint8).tobytes()), allow_pickle=False) as z:
+            return {k: (z[k][()] if z[k].shape == () else z[k]) for k in z.files}
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, OSError, EOFError, KeyError, TypeError,
+            UnicodeDecodeError, SyntaxError) as exc:  # every way the npz and npy parsers reject bytes
+        raise DamagedCheckpoint(f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
+
+
+def identity(dt: float, species: list[tuple[str, int]]) -> dict[str, np.ndarray]:
+    """The ``run/*`` entries stored with every state: dt (s) and the species' names and fish counts."""
+    return {"run/dt": np.float64(dt), "run/species": np.array([n.encode() for n, _ in species] or [b""], "S"),
+            "run/count": np.array([int(c) for _, c in species], np.int64)}
+
+
+def mismatch(state: dict[str, np.ndarray], config, template: dict[str, np.ndarray]) -> str | None:
+    """How a stored state disagrees with the run it should continue, or None.
+
+    Parameters
+    ----------
+    state : dict
+        Read from a slot.
+    config : school.config.Scenario
+        The run's config.
+    template : dict
+        ``Stage.state_dict()`` of a stage freshly built from ``config``: keys and shapes a state must have.
+
+    Returns
+    -------
+    str or None
+        ``"KEY = config value in the config, stored value in the checkpoint"``.
+    """
+    names = [sp.name for sp in config.species]
+    if "run/dt" in state and float(state["run/dt"]) != float(config.simulation.dt):
+        return f"simulation.dt = {config.simulation.dt:g} s in the config, {float(state['run/dt']):g} s in the checkpoint"
+    if "run/species" in state:
+        stored = [bytes(b).decode() for b in np.atleast_1d(state["run/species"]) if len(b)]
+        if stored != names:
+            return f"species = {names} in the config, {stored} in the checkpoint"
+        counts = [int(c) for c in np.atleast_1d(state["run/count"])]
+        for i, sp in enumerate(config.species):
+            if counts[i] != sp.count:
+                return f"species.{i}.count = {sp.count} in the config, {counts[i]} in the checkpoint"
+    for k, v in template.items():  # the state arrays themselves: a count of 1 would broadcast silently
+        if k not in state:
+            return f"{k}: in the config's state, missing from the checkpoint"
+        if np.shape(state[k]) != np.shape(v):
+            return f"{k}: shape {np.shape(v)} in the config, {np.shape(state[k])} in the checkpoint"
+    return None
 
 
 def create_slots(f, size_hint: int = 1 << 16) -> None:
@@ -95,8 +159,8 @@ def write_slot(f, seq: int, state: dict[str, np.ndarray], frames: int, step: int
     f.flush()
 
 
-def latest_slot(f, max_frames: int | None = None):
-    """The newest valid slot: (group, meta) or None.
+def valid_slots(f, max_frames: int | None = None) -> list:
+    """The slots whose meta is complete, newest first: [(group, meta)].
 
     Parameters
     ----------
@@ -105,8 +169,8 @@ def latest_slot(f, max_frames: int | None = None):
         Ignore checkpoints that refer to more frames than the file holds.
     """
     if "checkpoint" not in f:
-        return None
-    best = None
+        return []
+    found = []
     for name in SLOTS:
         g = f["checkpoint"].get(name)
         if g is None or META not in g or STATE not in g:
@@ -116,11 +180,47 @@ def latest_slot(f, max_frames: int | None = None):
             continue
         if max_frames is not None and meta[1] > max_frames:
             continue
-        if best is None or meta[0] > best[1][0]:
-            best = (g, meta)
-    return best
+        found.append((g, meta))
+    return sorted(found, key=lambda gm: -int(gm[1][0]))
+
+
+def latest_slot(f, max_frames: int | None = None):
+    """The newest valid slot: (group, meta) or None (see :func:`valid_slots`)."""
+    slots = valid_slots(f, max_frames)
+    return slots[0] if slots else None
 
 
 def read_slot(g, meta: np.ndarray) -> dict[str, np.ndarray]:
-    """The state stored in slot group ``g`` with its ``meta``."""
+    """The state stored in slot group ``g`` with its ``meta``.
+
+    Raises
+    ------
+    DamagedCheckpoint
+    """
     return unpack(g[STATE][: int(meta[4])])
+
+
+def needs(f, g, meta: np.ndarray) -> dict[str, int]:
+    """What a resume from slot ``g`` reads: dataset path → rows (along axis 0).
+
+    The frames the checkpoint kept (every element, clock and observable), its events, its
+    own archive and meta, and every static dataset in full; not the other slot.
+    """
+    frames, events, nbytes = int(meta[1]), int(meta[3]), int(meta[4])
+    out: dict[str, int] = {}
+
+    def visit(name, obj):
+        if not hasattr(obj, "shape"):
+            return
+        if name.startswith("checkpoint/"):
+            if name.startswith(g.name.lstrip("/") + "/"):
+                out[name] = nbytes if name.endswith("/" + STATE) else (obj.shape[0] if obj.ndim else 1)
+        elif name.startswith("events/"):
+            out[name] = events
+        elif obj.ndim and obj.maxshape[0] is None:  # a time series: one row per frame
+            out[name] = frames
+        else:
+            out[name] = obj.shape[0] if obj.ndim else 1
+
+    f.visititems(visit)
+    return out

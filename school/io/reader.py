@@ -25,7 +25,9 @@ from typing import Any
 import h5py
 import numpy as np
 
-from ..errors import SchoolError
+from ..errors import SchoolError, TruncatedFileError
+from . import integrity
+from .lock import held
 from .writer import ELEMENTS
 
 
@@ -175,22 +177,41 @@ class Run:
     config_text : str
         The resolved TOML config.
     status : dict
-        ``closed_cleanly`` (bool), ``last_frame`` (int), ``stop_reason`` (str).
+        ``closed_cleanly`` (bool), ``last_frame`` (int), ``stop_reason`` (str; ``running`` while live).
+    live : bool
+        A writer holds the file now (``school run`` is writing it).
+    extent : school.io.integrity.Extent or None
+        Size against the end its superblock stores.
+    cut : str or None
+        Of a truncated file opened with ``truncated=True``: the first dataset (and row) that lies past
+        the end; None when everything the file refers to is inside it.
     """
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, truncated: bool = False, _state: tuple | None = None):
         self.path = Path(path)
-        if not self.path.exists():
-            raise SchoolError(f"{self.path}: no such file (allowed: a run file written by `school run`)")
-        self.f = _open(self.path)
+        self.live, self.extent, short = _state if _state is not None else _inspect(self.path)
+        self.cut = None
+        self.f = _open(self.path, short, self.live)
         try:
             self._load()
+            if short:
+                self.cut = integrity.past_end(self.f, self.extent.size)
+                if self.cut is not None and not truncated:
+                    raise TruncatedFileError(_truncated_text(self.path, self.extent, self.cut))
         except SchoolError:
             self.f.close()
             raise
         except (OSError, KeyError, ValueError, RuntimeError, TypeError) as exc:
             self.f.close()
+            if short:  # metadata past the end: nothing to recover
+                raise TruncatedFileError(_truncated_text(self.path, self.extent, "the file's structure",
+                                                         resumable=False)) from None
             raise SchoolError(f"{self.path}: not a readable school run file ({_short(exc)})") from None
+
+    @property
+    def short(self) -> bool:
+        """The file ends before its superblock says (see :mod:`school.io.integrity`); its writer is not live."""
+        return self.extent is not None and self.extent.short and not self.live
 
     def _load(self):
         f = self.f
@@ -206,10 +227,11 @@ class Run:
         self.dt = float(p.get("dt", np.nan))
         self.software_version = _text(p.get("software_version", b""))
         st = f["status"].attrs if "status" in f else {}
+        clean = bool(st.get("closed_cleanly", False))
         self.status = {
-            "closed_cleanly": bool(st.get("closed_cleanly", False)),
+            "closed_cleanly": clean,
             "last_frame": int(st.get("last_frame", -1)),
-            "stop_reason": _text(st.get("stop_reason", b"unknown")),
+            "stop_reason": _text(st.get("stop_reason", b"unknown")) if clean or not self.live else "running",
         }
         self._config = None
         self._n = self._count_frames()
@@ -345,21 +367,66 @@ def _short(exc: Exception) -> str:
     return s[0] if s else type(exc).__name__
 
 
-def _open(path: Path) -> h5py.File:
-    """Open read-only, in SWMR-read mode when possible (the writer may still be running or killed)."""
-    if not h5py.is_hdf5(str(path)):
-        try:
-            size = path.stat().st_size
-        except OSError:
-            size = -1
-        raise SchoolError(f"{path}: not an HDF5 file ({size} bytes; truncated, corrupt or of another format)")
+def _inspect(path: Path) -> tuple[bool, integrity.Extent | None, bool]:
+    """(live, extent, short) of ``path``: a writer holds it; its extent; it is short and not live.
+
+    Raises
+    ------
+    SchoolError
+        Missing, a directory, unreadable, or short while HDF5 cannot be told to fail fast.
+    """
+    if not path.exists():
+        raise SchoolError(f"{path}: no such file (allowed: a run file written by `school run`)")
+    if path.is_dir():
+        raise SchoolError(f"{path}: is a directory (allowed: a run file written by `school run`)")
+    try:
+        ext = integrity.extent(path)
+    except OSError as exc:
+        raise SchoolError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    live = held(path)
+    short = ext is not None and ext.short and not live
+    if short and not integrity.can_fail_fast():  # pragma: no cover - h5py's HDF5 library not found
+        raise TruncatedFileError(_truncated_text(path, ext, "the file's structure", resumable=False))
+    return live, ext, short
+
+
+def _truncated_text(path: Path, ext: integrity.Extent, cut: str, resumable: bool = True) -> str:
+    hint = f"; `school run --resume {path}` recomputes a run from the last checkpoint inside it" if resumable else ""
+    return (f"{path}: truncated: {ext.size} bytes of the {ext.end} its HDF5 superblock records, and {cut} lies "
+            f"past the end (a partial copy, or a disk that filled up) (allowed: the whole file{hint})")
+
+
+def _open_h5(path, fail_fast: bool) -> h5py.File:
+    """Open read-only, in SWMR-read mode when possible (the writer may still be running or killed);
+    ``fail_fast`` for a short file (:func:`school.io.integrity.open_fail_fast`)."""
+    if fail_fast:
+        return integrity.open_fail_fast(path)
     last = None
     for kw in ({"swmr": True}, {}):
         try:
             return h5py.File(path, "r", locking=False, **kw)
         except (OSError, ValueError) as exc:
             last = exc
-    raise SchoolError(f"{path}: cannot open the HDF5 file ({_short(last)}); it is truncated or corrupt")
+    raise last
+
+
+def _open(path: Path, short: bool, live: bool) -> h5py.File:
+    if not h5py.is_hdf5(str(path)):
+        try:
+            size = path.stat().st_size
+        except OSError:
+            size = -1
+        if live:
+            raise SchoolError(f"{path}: is being created by a running writer ({size} bytes so far) "
+                              "(allowed: try again once its first frame is written)")
+        raise SchoolError(f"{path}: not an HDF5 file ({size} bytes; truncated, corrupt or of another format)")
+    try:
+        return _open_h5(path, short)
+    except (OSError, ValueError, RuntimeError) as exc:
+        if live:
+            raise SchoolError(f"{path}: is being created by a running writer (allowed: try again once its "
+                              "first frame is written)") from None
+        raise SchoolError(f"{path}: cannot open the HDF5 file ({_short(exc)}); it is truncated or corrupt") from None
 
 
 def _walk_all(f: h5py.File) -> None:
@@ -375,11 +442,12 @@ PROBE_TIMEOUT = 10.0  # s; a sound file's structure walks in milliseconds
 _known_bad: dict[tuple, str] = {}
 
 
-def probe(path: str | Path, timeout: float | None = None) -> None:
+def probe(path: str | Path, timeout: float | None = None, fail_fast: bool = False) -> None:
     """Walk every group, dataset and attribute name of ``path`` in a forked child first.
 
     Corrupt HDF5 metadata can make the library loop forever or crash the
     process, which no Python handler can catch; the child takes that risk.
+    ``fail_fast``: a short file, opened with one metadata read attempt.
 
     Raises
     ------
@@ -394,19 +462,14 @@ def probe(path: str | Path, timeout: float | None = None) -> None:
     if key in _known_bad:  # a file seen hanging once fails at once
         raise SchoolError(_known_bad[key])
     if threading.active_count() > 1:  # a forked child could inherit a lock held by another thread
-        return _probe_spawned(path, timeout, key)
+        return _probe_spawned(path, timeout, key, fail_fast)
     pid = os.fork()
     if pid == 0:  # child: never returns into the caller's code
         code = 3
         try:
-            for kw in ({"swmr": True}, {}):
-                try:
-                    with h5py.File(path, "r", locking=False, **kw) as f:
-                        _walk_all(f)
-                    code = 0
-                    break
-                except (OSError, ValueError):
-                    continue
+            with _open_h5(path, fail_fast) as f:
+                _walk_all(f)
+            code = 0
         except BaseException:
             code = 3
         os._exit(code)
@@ -429,14 +492,13 @@ def probe(path: str | Path, timeout: float | None = None) -> None:
     # exit code 3: an ordinary HDF5 error, which the normal open reports in its own words
 
 
-def _probe_spawned(path, timeout: float, key: tuple) -> None:
+def _probe_spawned(path, timeout: float, key: tuple, fail_fast: bool = False) -> None:
     """:func:`probe` in a fresh interpreter (slower to start, safe with threads)."""
-    code = ("import sys, h5py\nfrom school.io.reader import _walk_all\n"
-            "try:\n    f = h5py.File(sys.argv[1], 'r', locking=False, swmr=True)\n"
-            "except (OSError, ValueError):\n    f = h5py.File(sys.argv[1], 'r', locking=False)\n"
-            "_walk_all(f)\n")
+    code = ("import sys\nfrom school.io.reader import _open_h5, _walk_all\n"
+            "_walk_all(_open_h5(sys.argv[1], sys.argv[2] == '1'))\n")
     try:
-        r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, timeout=timeout + 5.0)
+        r = subprocess.run([sys.executable, "-c", code, str(path), "1" if fail_fast else "0"], capture_output=True,
+                           timeout=timeout + 5.0)
     except subprocess.TimeoutExpired:
         _known_bad[key] = (f"{path}: HDF5 cannot walk the file's structure within {timeout:g} s; "
                            "its metadata is corrupt")
@@ -447,8 +509,13 @@ def _probe_spawned(path, timeout: float, key: tuple) -> None:
         raise SchoolError(_known_bad[key])
 
 
-def open_run(path: str | Path, check: bool = True) -> Run:
+def open_run(path: str | Path, check: bool = True, truncated: bool = False) -> Run:
     """Open a run file lazily.
+
+    A file shorter than its HDF5 superblock records (a partial copy, a full
+    disk) is checked before anything is read: if any dataset has chunks past
+    the end (or metadata does), it is refused with a
+    :class:`~school.errors.TruncatedFileError`, unless ``truncated``.
 
     Parameters
     ----------
@@ -456,6 +523,9 @@ def open_run(path: str | Path, check: bool = True) -> Run:
     check : bool
         First walk the file's structure in a child process (:func:`probe`),
         so that corrupt metadata cannot hang or crash the caller.
+    truncated : bool
+        Open a truncated file whose structure is inside it (for ``--resume``,
+        which reads only what its checkpoint needs); ``Run.cut`` says what is missing.
 
     Returns
     -------
@@ -467,9 +537,10 @@ def open_run(path: str | Path, check: bool = True) -> Run:
         If the file is missing, truncated, corrupt or not a school run file.
     """
     p = Path(path)
-    if check and p.exists() and h5py.is_hdf5(str(p)):
-        probe(p)
-    return Run(p)
+    state = _inspect(p)
+    if check and h5py.is_hdf5(str(p)):
+        probe(p, fail_fast=state[2])
+    return Run(p, truncated=truncated, _state=state)
 
 
 __all__ = ["open_run", "Run", "SpeciesData", "Element"]

@@ -8,6 +8,11 @@ chunk fills and at every flush, which happens at least every
 ``flush_seconds`` of wall time, so a writer killed at any moment leaves a
 file whose flushed frames a reader can open.
 
+The file holds the writer's lock (:mod:`school.io.lock`) from creation to
+close. When the OS refuses a write (a full disk, a file too large), the file
+is closed without writing another byte, so it stays what the last flush
+left, and a :class:`~school.errors.WriteError` says how many frames it keeps.
+
 Example
 -------
 >>> rec = Recorder(path, config, species_meta, checkpoint_template)   # doctest: +SKIP
@@ -24,6 +29,7 @@ import os
 import time as _time
 import zlib
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -32,8 +38,10 @@ import h5py
 import numpy as np
 
 from .. import __version__
+from ..errors import WriteError, os_reason
 from ..vocabulary import EVENT_NAMES, MODE_NAMES
 from . import checkpoint as ckpt
+from .lock import HDF5_LOCKING, WriterLock
 
 ELEMENTS = ("position", "velocity", "heading", "backbone", "mode", "alive")
 UNITS = {"position": "m", "velocity": "m s-1", "heading": "", "backbone": "m", "speed": "m s-1"}
@@ -187,6 +195,35 @@ class _Done:
         return self.value
 
 
+def _os_failure(exc: BaseException) -> bool:
+    """An error of the OS under h5py: every OSError, and the RuntimeErrors that carry an errno."""
+    return isinstance(exc, OSError) or (isinstance(exc, RuntimeError) and "errno =" in str(exc))
+
+
+def _unplug(f: h5py.File) -> None:
+    """Close ``f`` without writing another byte to the file.
+
+    HDF5 has no close that skips its final flush, and after a failed write that
+    flush could store metadata pointing at data that never reached the disk.
+    So the file's descriptor is first pointed at /dev/null (``dup2`` keeps its
+    number, which HDF5 then closes itself): the file stays what the last
+    successful flush left, as after a kill.
+    """
+    try:
+        fd = f.id.get_vfd_handle(f.id.get_access_plist())
+        null = os.open(os.devnull, os.O_RDWR)
+        try:
+            os.dup2(null, fd)
+        finally:
+            os.close(null)
+    except Exception:  # noqa: BLE001 - best effort: then the close below may write
+        pass
+    try:
+        f.close()
+    except Exception:  # noqa: BLE001 - the close writes to /dev/null; its errors mean nothing
+        pass
+
+
 def _spare_core() -> bool:
     """True when numba leaves a core free for a gzip thread; else a thread would stall its kernels."""
     try:
@@ -279,7 +316,7 @@ class Recorder:
     Parameters
     ----------
     path : str or Path
-        Output file (overwritten).
+        Output file (overwritten, unless another writer holds it).
     config_text : str
         The fully resolved config as TOML.
     seed : int
@@ -296,14 +333,42 @@ class Recorder:
     compression : int
         gzip level (1: float frames barely compress better at higher levels, and cost 2× the time).
     author : str
+    lock : school.io.lock.WriterLock, optional
+        The lock of ``path``, already taken and released by the caller (``school run`` takes it
+        before building the stage). By default the recorder takes it, and releases it when it closes.
+
+    Raises
+    ------
+    SchoolError
+        Another writer holds ``path``; ``WriteError`` when the OS refuses to create it.
     """
 
     def __init__(self, path, config_text: str, seed: int, dt: float, species: list[SpeciesMeta],
                  checkpoint_template: dict[str, np.ndarray], observables: dict[str, Any] | None = None,
                  flush_seconds: float = 0.5,
-                 compression: int = 1, author: str = "school user"):
+                 compression: int = 1, author: str = "school user", lock: WriterLock | None = None):
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._closed = False
+        self._pool = None
+        self.f = None
+        self.n_frames = 0
+        self.flushed_frames = 0     # frames on disk at the last successful flush
+        self._flushed_time = None   # s, time of the last of them
+        self._time = None
+        own_lock = lock is None
+        if own_lock:
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise WriteError(f"{self.path}: cannot create the folder: {os_reason(exc)}") from None
+            lock = WriterLock.create(self.path, overwrite=True)
+        self.lock, self._own_lock = lock, own_lock
+        with self._writing("cannot create the run file", remove=True):
+            self._create(config_text, seed, dt, species, checkpoint_template, observables, flush_seconds,
+                         compression, author)
+
+    def _create(self, config_text, seed, dt, species, checkpoint_template, observables, flush_seconds,
+                compression, author) -> None:
         self.dt = float(dt)
         self.species = list(species)
         self.observables = dict(observables) if observables is not None else {"speed": mean_speed}
@@ -322,7 +387,7 @@ class Recorder:
         self._parts = 1 if spare else cores
         self._pool = ThreadPoolExecutor(max_workers=1 if spare else cores, thread_name_prefix="school-gzip") \
             if spare or cores > 1 else None
-        f = self.f = h5py.File(self.path, "w", libver=("v110", "v110"))
+        f = self.f = h5py.File(self.path, "w", libver=("v110", "v110"), locking=HDF5_LOCKING)
         comp = dict(compression="gzip", compression_opts=int(compression), shuffle=True) if compression else {}
 
         h = f.create_group("h5md")
@@ -412,11 +477,41 @@ class Recorder:
         st.attrs["last_frame"] = np.int64(-1)
         st.attrs["stop_reason"] = _s("running", STATUS_TEXT)
 
-        ckpt.create_slots(f, size_hint=int(ckpt.pack(checkpoint_template).size))
+        self._identity = ckpt.identity(dt, [(sp.name, sp.n) for sp in self.species])
+        ckpt.create_slots(f, size_hint=int(ckpt.pack({**checkpoint_template, **self._identity}).size))
+
+    # -- OS failures -----------------------------------------------------
+    @contextmanager
+    def _writing(self, doing: str = "cannot write", remove: bool = False):
+        """Turn an OS failure inside the block into a WriteError, after closing the file unwritten
+        (``remove``: and deleting it, if this run created it)."""
+        if self._closed:
+            raise WriteError(f"{self.path}: the run file is closed")
+        try:
+            yield
+        except Exception as exc:
+            if not _os_failure(exc):
+                if remove:
+                    self.abandon(remove=True)
+                raise
+            self.abandon(remove=remove)
+            raise WriteError(self._failure_text(doing, exc)) from None
+
+    def _failure_text(self, doing: str, exc: BaseException) -> str:
+        if not self._swmr:
+            return f"{self.path}: {doing}: {os_reason(exc)}"
+        kept = (f"the file keeps its {self.flushed_frames} flushed frames (t <= {self._flushed_time:g} s)"
+                if self.flushed_frames else "no frame was flushed")
+        return (f"{self.path}: {doing}: {os_reason(exc)}; {kept} (allowed: free space or write elsewhere; "
+                f"`school run --resume {self.path}` continues a run from its last checkpoint)")
 
     # -- lifecycle -----------------------------------------------------
     def copy_frames(self, src: h5py.File, n_frames: int, n_events: int) -> None:
         """Copy the first ``n_frames`` frames and ``n_events`` events of ``src`` (a resume). Before :meth:`start`."""
+        with self._writing():
+            self._copy_frames(src, n_frames, n_events)
+
+    def _copy_frames(self, src: h5py.File, n_frames: int, n_events: int) -> None:
         block = 256
         for sp, ser, oser in self._series:
             for el, d in ser.ds.items():
@@ -444,12 +539,17 @@ class Recorder:
                 d[:] = src[f"events/{name}"][:n_events]
         self.n_frames = n_frames
         self.n_events = n_events
+        if n_frames:
+            self._time = float(src[f"particles/{self.species[0].name}/position/time"][n_frames - 1]) \
+                if self.species else None
 
     def start(self) -> None:
         """Switch to SWMR mode: from here on readers may open the file while it is written."""
-        self.f.flush()
-        self.f.swmr_mode = True
+        with self._writing():
+            self.f.flush()
+            self.f.swmr_mode = True
         self._swmr = True
+        self._flushed()
 
     def record(self, step: int, time: float, groups: Sequence[Any]) -> None:
         """Append one frame.
@@ -464,13 +564,20 @@ class Recorder:
             One group per species of the file, in order, each with
             ``position (N,3)``, ``velocity (N,3)``, ``heading (N,3)``,
             ``backbone (N,n+1,3)``, ``mode (N,)``, ``alive (N,)``.
+
+        Raises
+        ------
+        WriteError
+            The OS refused a write; the file is closed and keeps its flushed frames.
         """
-        self._clock.put({"step": step, "time": time})
-        for (sp, ser, oser), g in zip(self._series, groups):
-            vals = {el: getattr(g, el) for el in ELEMENTS}
-            ser.put(vals)
-            oser.put(self._observe(g, vals))
+        with self._writing():
+            self._clock.put({"step": step, "time": time})
+            for (sp, ser, oser), g in zip(self._series, groups):
+                vals = {el: getattr(g, el) for el in ELEMENTS}
+                ser.put(vals)
+                oser.put(self._observe(g, vals))
         self.n_frames += 1
+        self._time = float(time)
         self.tick()
 
     def _observe(self, g, vals) -> dict[str, float]:
@@ -496,7 +603,22 @@ class Recorder:
             self.flush()
 
     def flush(self) -> None:
-        """Write every buffered frame and event, then flush the file."""
+        """Write every buffered frame and event, then flush the file.
+
+        Raises
+        ------
+        WriteError
+            The OS refused a write; the file is closed and keeps the frames of the previous flush.
+        """
+        with self._writing():
+            self._flush()
+        self._flushed()
+
+    def _flushed(self) -> None:
+        self.flushed_frames, self._flushed_time = self.n_frames, self._time
+        self._last_flush = _time.monotonic()
+
+    def _flush(self) -> None:
         self._clock.write()
         for _, ser, oser in self._series:
             ser.write()
@@ -510,42 +632,50 @@ class Recorder:
             self.n_events += n
             self._events.clear()
         self.f.flush()
-        self._last_flush = _time.monotonic()
 
     def checkpoint(self, state: dict[str, np.ndarray], step: int) -> None:
-        """Store the full state (double precision) after flushing frames and events."""
+        """Store the full state (double precision, with the run's identity) after flushing frames and events."""
         self.flush()
-        ckpt.write_slot(self.f, self._seq, state, self.n_frames, step, self.n_events)
+        with self._writing("cannot write a checkpoint"):
+            ckpt.write_slot(self.f, self._seq, {**state, **self._identity}, self.n_frames, step, self.n_events)
         self._seq += 1
         self._last_flush = _time.monotonic()
 
     def close(self, reason: str = "completed") -> None:
-        """Flush, close, and mark the file closed cleanly with ``reason``."""
+        """Flush, close, and mark the file closed cleanly with ``reason``; then release the lock.
+
+        Raises
+        ------
+        WriteError
+            The OS refused a write; the file is left unmarked with the frames of the last flush.
+        """
         if self._closed:
             return
-        self._closed = True
-        try:
-            self.flush()
-        finally:
+        self.flush()
+        with self._writing():
+            self._closed = True
             if self._pool is not None:
                 self._pool.shutdown(wait=True)
             self.f.close()
-        with h5py.File(self.path, "r+", libver=("v110", "v110")) as f:
-            st = f["status"]
-            st.attrs["closed_cleanly"] = np.bool_(True)
-            st.attrs["last_frame"] = np.int64(self.n_frames - 1)
-            st.attrs["stop_reason"] = _s(reason, STATUS_TEXT)
+            with h5py.File(self.path, "r+", libver=("v110", "v110"), locking=HDF5_LOCKING) as f:
+                st = f["status"]
+                st.attrs["closed_cleanly"] = np.bool_(True)
+                st.attrs["last_frame"] = np.int64(self.n_frames - 1)
+                st.attrs["stop_reason"] = _s(reason, STATUS_TEXT)
+        if self._own_lock:
+            self.lock.release()
 
-    def abandon(self) -> None:
-        """Close the file without marking it clean (after an error while writing)."""
-        if not self._closed:
-            self._closed = True
-            if self._pool is not None:
-                self._pool.shutdown(wait=False, cancel_futures=True)
-            try:
-                self.f.close()
-            except Exception:  # pragma: no cover - best effort
-                pass
+    def abandon(self, remove: bool = False) -> None:
+        """Close the file without writing to it again nor marking it clean (after an error); release
+        the lock if the recorder took it (``remove``: and delete the file if the lock created it)."""
+        self._closed = True
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+        if self.f is not None and self.f.id.valid:
+            _unplug(self.f)
+        if self._own_lock:
+            self.lock.release(remove=remove)
 
 
 __all__ = ["Recorder", "SpeciesMeta", "ELEMENTS", "mean_speed"]

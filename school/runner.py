@@ -254,7 +254,7 @@ def _start(config, out, resume: bool, overrides, seed, flush_seconds: float, tim
 
     cfg, stem = _scenario(config, overrides, seed)
     out = Path(out) if out is not None else Path("runs") / f"{stem}.h5"
-    check_output(out, inputs=[config] if isinstance(config, (str, Path)) else [], overwrite=overwrite)
+    check_output(out, inputs=[config] if isinstance(config, (str, Path)) else [], overwrite=overwrite, create=True)
     lock = WriterLock.create(out, overwrite=overwrite)
     recording = None
     try:

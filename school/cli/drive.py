@@ -14,6 +14,7 @@ def add_parser(sub):
                                    "`school play`. Controls: docs/interactive.md.")
     p.add_argument("config", nargs="?", metavar="CONFIG", help="scenario TOML (default one fish of the default species)")
     p.add_argument("-o", "--output", metavar="RUN.h5", help="record the session to this run file")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing -o file (never CONFIG)")
     p.add_argument("--species", metavar="NAME", help="species of the driven fish (default the first swimmer species)")
     p.add_argument("--fish", type=int, default=0, metavar="K", help="index of the driven fish in its species (default 0)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -27,6 +28,10 @@ def run(args) -> int:
     from ..interactive.drive import Driver
     from ..interactive.window import require_display
 
+    if args.output is not None:
+        from ..io.outputs import check_output
+
+        check_output(args.output, inputs=[args.config], overwrite=args.overwrite)
     require_display("drive")
     with Driver(args.config, species=args.species, fish=args.fish, record=args.output, overrides=args.overrides,
                 camera=args.camera, size=args.size) as d:

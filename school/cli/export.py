@@ -20,12 +20,17 @@ def add_parser(sub):
                    help="USD mesh/curves: one prim per fish instead of one per species")
     p.add_argument("--frames", metavar="A:B", help="run frames A..B-1 (Python slice, A:B:S takes every S-th)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output files (never RUN.h5)")
     return p
 
 
 def run(args) -> int:
-    from ..export import export
+    from ..export import events_path, export, output_kind
+    from ..io.outputs import check_output
 
+    outs = [args.output] + ([events_path(args.output)] if output_kind(args.output) != "usd" else [])
+    for out in outs:
+        check_output(out, inputs=[args.run], overwrite=args.overwrite)
     res = export(args.run, args.output, as_=args.as_, per_fish=args.per_fish, frames=args.frames,
                  progress=not args.no_progress)
     n = len(res.frames)

@@ -23,9 +23,14 @@ def run(args) -> int:
         print(f"  frames {r.n_frames}, duration {r.duration:.6g} s {fr}".rstrip())
         if t.size:
             print(f"  first frame t = {t[0]:g} s, last frame t = {t[-1]:g} s")
-        clean = "yes" if st["closed_cleanly"] else "no (the writer was killed or crashed; every flushed frame is kept)"
+        if st["closed_cleanly"]:
+            clean = "yes"
+        elif r.live:
+            clean = "no: being written now (its writer holds the file; these are the frames flushed so far)"
+        else:
+            clean = "no (the writer was killed or crashed; every flushed frame is kept)"
         print(f"  closed cleanly: {clean}")
-        print(f"  stop reason: {st['stop_reason'] if st['closed_cleanly'] else 'unknown'}")
+        print(f"  stop reason: {st['stop_reason'] if st['closed_cleanly'] or r.live else 'unknown'}")
         obs = r.observables
         print("  species:")
         for name in r.species:

@@ -17,8 +17,13 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    from ..viz.data import open_run_file
     from ..viz.play import Player
 
-    with Player(args.run, size=args.size, camera=args.camera) as player:
-        player.show()
+    run, _ = open_run_file(args.run)  # a missing, truncated or corrupt file is named before any window
+    try:
+        with Player(run, size=args.size, camera=args.camera) as player:
+            player.show()
+    finally:
+        run.close()
     return 0

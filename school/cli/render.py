@@ -20,6 +20,7 @@ def add_parser(sub):
     p.add_argument("--fps", type=float, help="movie frame rate (default the run's, i.e. real time)")
     p.add_argument("--frame", type=int, metavar="K", help="render only frame K (negative counts from the end)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output files (never RUN.h5)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="render on this Dask scheduler (tcp://host:port): a shot in frame chunks, or a task per run")
     p.add_argument("--workers", type=int, metavar="N",
@@ -27,10 +28,30 @@ def add_parser(sub):
     return p
 
 
+def _check_outputs(args) -> None:
+    """Refuse outputs that exist (without --overwrite) or are inputs, before any run is read."""
+    from ..io.outputs import check_output, check_pattern
+    from ..viz.writers import output_for
+
+    still = args.frame is not None
+    if len(args.run) > 1:
+        from ..distributed.render import outputs_for
+
+        paths = outputs_for(args.run, args.output, still)
+    else:
+        out = output_for(args.output, still=still)
+        if out.kind == "sequence":
+            return check_pattern(out.path, args.run, args.overwrite)
+        paths = [out.path]
+    for path in paths:
+        check_output(path, inputs=args.run, overwrite=args.overwrite)
+
+
 def run(args) -> int:
     from ..errors import SchoolError
     from ..viz.render import render
 
+    _check_outputs(args)
     if len(args.run) > 1 or args.scheduler or args.workers is not None:  # on Dask: school/distributed/render.py
         from ..distributed.render import run_cli
 

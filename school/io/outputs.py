@@ -28,8 +28,9 @@ def _same(a: Path, b: Path) -> bool:
         return a.resolve() == b.resolve()
 
 
-def writable_folder(folder: str | Path, for_path) -> None:
-    """Make ``folder`` (and its parents) and prove a file can be created in it.
+def writable_folder(folder: str | Path, for_path, create: bool = False) -> None:
+    """Prove a file can be created in ``folder`` (made first with ``create``; else its nearest existing
+    ancestor is probed, and the command's writer makes the rest).
 
     Raises
     ------
@@ -37,19 +38,23 @@ def writable_folder(folder: str | Path, for_path) -> None:
         ``FOR_PATH: cannot write in FOLDER: reason (ERRNO)``: read-only, no permission, no space for a file ...
     """
     folder = Path(folder) if str(folder) else Path(".")
+    where = folder
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=folder, prefix=".school-probe-")
+        if create:
+            folder.mkdir(parents=True, exist_ok=True)
+        while not where.exists() and where != where.parent:
+            where = where.parent
+        fd, probe = tempfile.mkstemp(dir=where, prefix=".school-probe-")
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise SchoolError(f"{for_path}: cannot write in {folder}: {os_reason(exc)} (allowed: a writable "
+        raise SchoolError(f"{for_path}: cannot write in {where}: {os_reason(exc)} (allowed: a writable "
                           "folder)") from None
 
 
-def check_output(path: str | Path, inputs=(), overwrite: bool = False) -> Path:
+def check_output(path: str | Path, inputs=(), overwrite: bool = False, create: bool = False) -> Path:
     """Refuse an output that would replace an input, a directory, a live run file, or (without
-    ``overwrite``) any existing file; make its folder. Returns the path.
+    ``overwrite``) any existing file; prove its folder writable (``create``: make it). Returns the path.
 
     Parameters
     ----------
@@ -58,6 +63,8 @@ def check_output(path: str | Path, inputs=(), overwrite: bool = False) -> Path:
         The command's input files (None entries are skipped).
     overwrite : bool
         ``--overwrite``: an existing output (not an input) may be replaced.
+    create : bool
+        Make the output's folder now.
 
     Raises
     ------
@@ -76,7 +83,7 @@ def check_output(path: str | Path, inputs=(), overwrite: bool = False) -> Path:
             raise SchoolError(busy_message(p))
         if not overwrite:
             raise SchoolError(f"{p}: {EXISTS}")
-    writable_folder(p.parent, p)
+    writable_folder(p.parent, p, create)
     return p
 
 

@@ -292,16 +292,20 @@ def _start_resumed(config, out: Path, overrides, seed, flush_seconds: float, tim
     tmp = out.with_name(out.name + ".resume")
     recording = None
     try:
-        tmp.unlink(missing_ok=True)  # a killed resume's leftover: we hold the original, so no one writes it
-        lock_new = WriterLock.create(tmp, overwrite=False)
         try:
-            old, state, frames0, step0, events0 = _open_resume(out, given)
+            tmp.unlink(missing_ok=True)  # a killed resume's leftover: we hold the original, so no one writes it
+            lock_new = WriterLock.create(tmp, overwrite=False)
+        except (OSError, SchoolError) as exc:
+            msg = os_message(tmp, exc, "cannot remove") if isinstance(exc, OSError) else str(exc)
+            raise WriteError(f"{out}: the resume cannot write its copy beside the file: {msg}") from None
+        try:
+            old, state, frames0, _, events0 = _open_resume(out, given)
             try:
                 cfg = old.config
                 stage = _stage(cfg, timer)
                 if (why := ckpt.mismatch(state, cfg, stage.state_dict())) is not None:
                     raise SchoolError(f"{out}: the checkpoint does not match the run's config: {why} (allowed: "
-                                      "a run file whose checkpoint its own config wrote)")
+                                      "a run file as `school run` wrote it)")
                 try:
                     stage.load_state(state)
                 except (KeyError, ValueError) as exc:

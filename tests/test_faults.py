@@ -235,7 +235,8 @@ def test_damaged_checkpoint_falls_back_to_the_other_slot(stopped, tmp_path):
     _flip(both, 0)
     _flip(both, 1)
     before = digest(both)
-    r1, r2 = school_many(("run", cfg, "--resume", "-o", one, "--no-progress"), ("run", "--resume", both, "--no-progress"))
+    r1, r2 = school_many(("run", cfg, "--resume", "-o", one, "--no-progress"),
+                         ("run", "--resume", both, "--no-progress"))
     assert r1.returncode == 0, r1.stderr
     note = r1.stderr.strip()
     assert len(note.splitlines()) == 1 and "damaged" in note and "resuming from checkpoint" in note, note

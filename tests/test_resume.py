@@ -129,3 +129,21 @@ def test_resume_refusals(uninterrupted, tmp_path, write_toml, capsys):
     assert "already complete" in err and len(err.strip().splitlines()) == 1
     assert main(["run", "--resume", str(done), "--set", "simulation.duration=9"]) == 2
     assert "keeps its own config" in capsys.readouterr().err
+
+
+def test_api_refuses_an_existing_output(uninterrupted, tmp_path):
+    """Issue 13 item 3: runner.run refuses an existing output unless overwrite=True, and never replaces
+    its own config; a refused run leaves the file as it was."""
+    from school.errors import SchoolError
+
+    path = tmp_path / "again.h5"
+    path.write_bytes(uninterrupted["none"].read_bytes())
+    with pytest.raises(SchoolError, match="exists"):
+        run(parse_config(scenario("none", duration=0.2), "none"), path, progress=False)
+    assert path.read_bytes() == uninterrupted["none"].read_bytes()
+    s = run(parse_config(scenario("none", duration=0.2), "none"), path, progress=False, overwrite=True)
+    assert s.completed and s.frames == 7
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(parse_config(scenario("none", duration=0.2), "none").to_toml())
+    with pytest.raises(SchoolError, match="input"):
+        run(str(cfg), cfg, progress=False, overwrite=True)

@@ -376,3 +376,40 @@ def test_uncompressed_frames_hold_the_same_values(tmp_path, small_config, write_
 
     with h5py.File(files[0]) as f:
         assert f["particles/mackerel/backbone/value"].compression is None
+
+
+@pytest.mark.parametrize("libver", [("earliest", "v110"), ("v110", "v110")], ids=["superblock-v0", "superblock-v3"])
+@pytest.mark.parametrize("userblock", [0, 1024])
+def test_superblock_extent(libver, userblock, tmp_path):
+    """Issue 13 item 1: the stored end of file is read from superblocks v0 and v3, with or without a user
+    block (the stored address counts from the file's start): a whole file is not short, a cut one is."""
+    from school.io.integrity import extent
+
+    path = tmp_path / "x.h5"
+    with h5py.File(path, "w", libver=libver, userblock_size=userblock) as f:
+        f["x"] = np.arange(5000)
+    e = extent(path)
+    assert e.version == (0 if libver[0] == "earliest" else 3) and e.base == userblock
+    assert e.end == e.size == path.stat().st_size and not e.short
+    cut = tmp_path / "cut.h5"
+    cut.write_bytes(path.read_bytes()[: e.size - 100])
+    assert extent(cut).short and extent(cut).end == e.size
+    (tmp_path / "text.h5").write_text("not hdf5\n")
+    assert extent(tmp_path / "text.h5") is None
+
+
+def test_one_writer_per_file_in_one_process(tmp_path):
+    """Issue 13 item 3: the writer's lock excludes a second writer even inside the same process
+    (an open-file-description lock), and is free again once the first closes."""
+    from school.io.lock import WriterLock
+
+    path = tmp_path / "w.h5"
+    first = WriterLock.create(path, overwrite=False)
+    with pytest.raises(SchoolError, match="being written by another process"):
+        WriterLock.create(path, overwrite=True)
+    with pytest.raises(SchoolError, match="being written by another process"):
+        WriterLock.existing(path)
+    first.release()
+    WriterLock.existing(path).release()
+    with pytest.raises(SchoolError, match="exists"):
+        WriterLock.create(path, overwrite=False)

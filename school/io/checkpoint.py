@@ -116,7 +116,8 @@ def mismatch(state: dict[str, np.ndarray], config, template: dict[str, np.ndarra
     """
     names = [sp.name for sp in config.species]
     if "run/dt" in state and float(state["run/dt"]) != float(config.simulation.dt):
-        return f"simulation.dt = {config.simulation.dt:g} s in the config, {float(state['run/dt']):g} s in the checkpoint"
+        return (f"simulation.dt = {config.simulation.dt:g} s in the config, {float(state['run/dt']):g} s in the "
+                "checkpoint")
     if "run/species" in state:
         stored = [bytes(b).decode() for b in np.atleast_1d(state["run/species"]) if len(b)]
         if stored != names:

@@ -1,4 +1,5 @@
-"""Run files: the recorder, checkpoints and the lazy reader (``docs/run-file.md``)."""
+"""Run files: the recorder, checkpoints and the lazy reader (``docs/run-file.md``); the writer's lock,
+the truncation check and the output checks every command applies (``docs/reliability.md``)."""
 
 from .reader import Element, Run, SpeciesData, open_run
 

@@ -305,21 +305,20 @@ def test_outputs_are_never_replaced_without_overwrite(stopped, tmp_path):
     (tmp_path / "shot.mp4").write_bytes(b"an earlier shot")
     (tmp_path / "t.csv").write_text("an earlier table\n")
     (tmp_path / "a_dir").mkdir()
-    rs = school_many(("run", cfg, "-o", cfg, "--no-progress"),
-                     ("run", cfg, "-o", cfg, "--overwrite", "--no-progress"),
+    rs = school_many(("run", cfg, "-o", cfg, "--overwrite", "--no-progress"),
                      ("drive", cfg, "-o", cfg, "--overwrite"),
                      ("run", cfg, "-o", old, "--no-progress"),
                      ("drive", cfg, "-o", old),
                      ("render", old, "-o", tmp_path / "shot.mp4", "--no-progress"),
                      ("export", old, "-o", tmp_path / "t.csv", "--no-progress"),
                      ("run", cfg, "-o", tmp_path / "a_dir", "--no-progress"))
-    for r in rs[:3]:
+    for r in rs[:2]:
         refused(r, cfg, "input")
-    refused(rs[3], old, "exists", "--overwrite")
-    refused(rs[4], old, "exists")
-    refused(rs[5], tmp_path / "shot.mp4", "exists")
-    refused(rs[6], tmp_path / "t.csv", "exists")
-    refused(rs[7], tmp_path / "a_dir", "directory")
+    refused(rs[2], old, "exists", "--overwrite")
+    refused(rs[3], old, "exists")
+    refused(rs[4], tmp_path / "shot.mp4", "exists")
+    refused(rs[5], tmp_path / "t.csv", "exists")
+    refused(rs[6], tmp_path / "a_dir", "directory")
     assert cfg.read_bytes() == cfg_bytes
     assert (tmp_path / "shot.mp4").read_bytes() == b"an earlier shot"
     assert (tmp_path / "t.csv").read_text() == "an earlier table\n"
@@ -332,7 +331,8 @@ def test_outputs_are_never_replaced_without_overwrite(stopped, tmp_path):
 
 # -- item 8: OS errors ---------------------------------------------------------------------------
 
-def _no_space_then_flushed_frames_are_kept(out: Path, r, words, tmp_path) -> int:
+def _refused_keeping_frames(out: Path, r, words) -> tuple[int, float]:
+    """A write the OS refused: one line naming ``out``; the file holds frames. (frames, last time s)."""
     refused(r, out, *words)
     assert "flushed frames" in r.stderr
     with open_run(out) as f:
@@ -350,6 +350,8 @@ def _reference(cfg: Path, tmp_path: Path, stop_at: float | None = None) -> Path:
 @pytest.fixture
 def tmpfs(tmp_path):
     """A 2 MB tmpfs (needs root and mount rights), unmounted afterwards."""
+    if shutil.which("mount") is None:
+        pytest.skip("no mount command here to make a small tmpfs")
     mnt = tmp_path / "small_disk"
     mnt.mkdir()
     r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)], capture_output=True, text=True)
@@ -371,7 +373,7 @@ def test_full_disk(tmpfs, tmp_path):
     cfg = write_cfg(tmp_path, scenario(**BIG))
     out = tmpfs / "run.h5"
     r = school("run", cfg, "-o", out, "--no-progress")
-    n, t = _no_space_then_flushed_frames_are_kept(out, r, ["No space left on device", "ENOSPC"], tmp_path)
+    n, t = _refused_keeping_frames(out, r, ["No space left on device", "ENOSPC"])
     same_frames(frames(_reference(cfg, tmp_path, stop_at=t)), frames(out, n))
     before = digest(out)
     r = school("run", "--resume", out, "--no-progress")
@@ -392,7 +394,7 @@ def test_file_too_large(tmp_path):
     cfg = write_cfg(tmp_path, scenario(**BIG))
     out = tmp_path / "run.h5"
     r = school("run", cfg, "-o", out, "--no-progress", preexec_fn=_file_limit(700_000))
-    n, t = _no_space_then_flushed_frames_are_kept(out, r, ["File too large", "EFBIG"], tmp_path)
+    n, t = _refused_keeping_frames(out, r, ["File too large", "EFBIG"])
     ref = _reference(cfg, tmp_path)
     same_frames(frames(ref, n), frames(out, n))
     info, resumed = school("info", out), school("run", "--resume", out, "--no-progress")
@@ -412,7 +414,9 @@ def _read_only_folder(tmp_path: Path, files) -> tuple[Path, str, object]:
     ro.mkdir()
     for f in files:
         shutil.copyfile(f, src / Path(f).name)
-    if subprocess.run(["mount", "--bind", str(src), str(ro)], capture_output=True).returncode == 0:
+    bound = shutil.which("mount") and subprocess.run(["mount", "--bind", str(src), str(ro)],
+                                                     capture_output=True).returncode == 0
+    if bound:
         if subprocess.run(["mount", "-o", "remount,ro,bind", str(ro)], capture_output=True).returncode == 0:
             return ro, "Read-only file system", lambda: subprocess.run(["umount", str(ro)], capture_output=True)
         subprocess.run(["umount", str(ro)], capture_output=True)

@@ -15,6 +15,7 @@ def add_parser(sub):
                        description=DESCRIPTION)
     options.config(p, "scenario TOML (default one fish of the default species)")
     options.output(p, "RUN.h5", "record the session to this run file")
+    options.overwrite(p, "replace an existing -o file (never CONFIG)")
     options.species(p, "species of the driven fish (default the first swimmer species)")
     p.add_argument("--fish", type=int, default=0, metavar="K", help="index of the driven fish in its species (default 0)")
     options.overrides(p, "override a config key (repeatable)")
@@ -27,6 +28,10 @@ def run(args) -> int:
     from ..interactive.drive import Driver
     from ..interactive.window import require_display
 
+    if args.output is not None:
+        from ..io.outputs import check_output
+
+        check_output(args.output, inputs=[args.config], overwrite=args.overwrite)
     require_display("drive")
     with Driver(args.config, species=args.species, fish=args.fish, record=args.output, overrides=args.overrides,
                 camera=args.camera, size=args.size) as d:

@@ -56,3 +56,8 @@ def dask(p, scheduler: str, workers: str) -> None:
 
 def no_progress(p, help: str | None = "no progress bar") -> None:
     p.add_argument("--no-progress", action="store_true", help=help)
+
+
+def overwrite(p, help: str = "replace existing output files (never RUN.h5)") -> None:
+    """``--overwrite``: an existing output is refused without it; it never applies to an input."""
+    p.add_argument("--overwrite", action="store_true", help=help)

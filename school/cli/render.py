@@ -21,15 +21,36 @@ def add_parser(sub):
     p.add_argument("--fps", type=float, help="movie frame rate (default the run's, i.e. real time)")
     p.add_argument("--frame", type=int, metavar="K", help="render only frame K (negative counts from the end)")
     options.no_progress(p)
+    options.overwrite(p)
     options.dask(p, scheduler="render on this Dask scheduler (tcp://host:port): a shot in frame chunks, or a task per run",
                  workers="render on N local Dask worker processes (with --scheduler: wait for N workers)")
     return p
+
+
+def _check_outputs(args) -> None:
+    """Refuse outputs that exist (without --overwrite) or are inputs, before any run is read."""
+    from ..io.outputs import check_output, check_pattern
+    from ..viz.writers import output_for
+
+    still = args.frame is not None
+    if len(args.run) > 1:
+        from ..distributed.render import outputs_for
+
+        paths = outputs_for(args.run, args.output, still)
+    else:
+        out = output_for(args.output, still=still)
+        if out.kind == "sequence":
+            return check_pattern(out.path, args.run, args.overwrite)
+        paths = [out.path]
+    for path in paths:
+        check_output(path, inputs=args.run, overwrite=args.overwrite)
 
 
 def run(args) -> int:
     from ..errors import SchoolError
     from ..viz.render import render
 
+    _check_outputs(args)
     if len(args.run) > 1 or args.scheduler or args.workers is not None:  # on Dask: school/distributed/render.py
         from ..distributed.render import run_cli
 

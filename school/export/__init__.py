@@ -3,6 +3,7 @@
 >>> from school.export import export
 >>> export("runs/school.h5", "shot.usdc")                                   # doctest: +SKIP
 >>> export("runs/school.h5", "crowd.usd", as_="instancer", frames="0:300")  # doctest: +SKIP
+>>> export("runs/school.h5", "shot.usd", as_="skel", lod_distance=8.0)     # doctest: +SKIP
 >>> export("runs/school.h5", "tracks.csv")        # and tracks.events.csv   # doctest: +SKIP
 
 The output's extension chooses the format: ``.usd``, ``.usda``, ``.usdc`` (USD) or ``.csv``,
@@ -37,7 +38,7 @@ class ExportResult:
 
 
 def export(run_path, out_path, as_: str | None = None, per_fish: bool = False, frames=None,
-           progress: bool = False) -> ExportResult:
+           progress: bool = False, lod_distance: float | None = None) -> ExportResult:
     """Export a run file.
 
     Parameters
@@ -47,14 +48,17 @@ def export(run_path, out_path, as_: str | None = None, per_fish: bool = False, f
     out_path : str or Path
         ``.usd`` / ``.usda`` / ``.usdc``: a USD stage; ``.csv`` / ``.parquet``: a tracks table, with
         the events table beside it (``TRACKS.events.csv``).
-    as_ : {'mesh', 'curves', 'instancer'}, optional
-        USD representation of the fish (default mesh). Not for tables.
+    as_ : {'mesh', 'curves', 'instancer', 'skel'}, optional
+        USD representation of the fish (default mesh; skel with ``lod_distance``). Not for tables.
     per_fish : bool
         USD mesh and curves: one prim per fish instead of one merged prim per species.
     frames : None, 'A:B', 'A:B:S' or range
         Run frames to export (Python slice rules, B exclusive); default all.
     progress : bool
         A tqdm progress bar on stderr.
+    lod_distance : float, optional
+        m, USD only: fish within this distance of the shot's camera are skeletal (``skel``), the others
+        instancer points, in one stage (``docs/export.md``).
 
     Returns
     -------
@@ -69,13 +73,13 @@ def export(run_path, out_path, as_: str | None = None, per_fish: bool = False, f
     kind = output_kind(out_path)
     out = Path(str(out_path))
     if kind == "usd":
-        rep = "mesh" if as_ is None else as_
+        rep = ("mesh" if lod_distance is None else "skel") if as_ is None else as_
         if rep not in REPRESENTATIONS:
             raise SchoolError(f"{out}: --as {rep!r} (allowed: {', '.join(REPRESENTATIONS)})")
     else:
-        if as_ is not None or per_fish:
-            raise SchoolError(f"{out}: --as and --per-fish choose a USD representation; a {kind} table has none "
-                              f"(allowed: an output ending in .usd, .usda or .usdc, or neither option)")
+        if as_ is not None or per_fish or lod_distance is not None:
+            raise SchoolError(f"{out}: --as, --per-fish and --lod-distance choose a USD representation; a {kind} "
+                              f"table has none (allowed: an output ending in .usd, .usda or .usdc, or none of them)")
         if kind == "parquet":
             from .tables import _pyarrow
 
@@ -88,7 +92,7 @@ def export(run_path, out_path, as_: str | None = None, per_fish: bool = False, f
             from .usd import write_usd
 
             with atomic(out) as tmp:
-                write_usd(src, tmp, rep, per_fish, progress, label=out.name)
+                write_usd(src, tmp, rep, per_fish, progress, label=out.name, lod_distance=lod_distance)
         else:
             from .tables import write_csv, write_parquet
 

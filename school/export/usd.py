@@ -24,7 +24,7 @@ from numba import njit
 from ..errors import SchoolError
 from .source import Source
 
-REPRESENTATIONS = ("mesh", "curves", "instancer")
+REPRESENTATIONS = ("mesh", "curves", "instancer", "skel")
 ROOT = "/School"
 
 
@@ -160,6 +160,11 @@ class _Group:
         self.fish_paths = [f"{path}/fish_{i:0{max(4, len(str(self.N - 1)))}d}" for i in range(self.N)]
         self.elements = ("backbone", "alive", "mode")
 
+    @property
+    def active(self) -> bool:
+        """Whether the group takes frames (it has fish)."""
+        return self.N > 0
+
     # -- per-fish attributes -------------------------------------------
     def _fish_primvars(self, prim, fish: int):
         from pxr import Sdf, UsdGeom
@@ -202,6 +207,10 @@ class _Group:
 
 
 class _MeshGroup(_Group):
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.elements = ("backbone", "position", "velocity", "alive", "mode")
+
     def define(self):
         from pxr import UsdGeom, Vt
 
@@ -232,7 +241,8 @@ class _MeshGroup(_Group):
                 m.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set(
                     Vt.Vec3fArray.FromNumpy(colors[i * V:(i + 1) * V]))
                 mode, alive = self._fish_primvars(m.GetPrim(), i)
-                self.meshes.append((m.GetPointsAttr(), m.GetNormalsAttr(), m.GetExtentAttr()))
+                self.meshes.append((m.GetPointsAttr(), m.GetNormalsAttr(), m.CreateVelocitiesAttr(),
+                                    m.GetExtentAttr()))
                 self.fish_mode.append(mode)
                 self.fish_alive.append(alive)
         else:
@@ -240,30 +250,62 @@ class _MeshGroup(_Group):
             topology(m, self.N)
             m.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex).Set(Vt.Vec3fArray.FromNumpy(colors))
             self.mode_pv, self.alive_pv = self._merged_primvars(m.GetPrim(), UsdGeom.Tokens.vertex, V)
+            m.CreateVelocitiesAttr()
             self.mesh = m
+        self.surfaces: dict = {}
 
-    def frame(self, t, data: dict) -> None:
-        from pxr import Vt
-
+    def _surface(self, frame: int, backbone) -> tuple[np.ndarray, np.ndarray]:
+        """Points and normals (N·V, 3) float32 of every fish drawn alive at run frame ``frame`` (the last
+        three frames are kept: consecutive frames are each other's neighbours)."""
         from ..viz.mesh import fill_surface
 
-        fill_surface(self.tpl, data["backbone"], self.length, data["alive"], self.pts, self.nrm)
+        if frame not in self.surfaces:
+            pts = np.empty((self.N * self.tpl.n_vertices, 3), np.float32)
+            nrm = np.empty_like(pts)
+            fill_surface(self.tpl, backbone, self.length, True, pts, nrm)
+            self.surfaces[frame] = (pts, nrm)
+        return self.surfaces[frame]
+
+    def frame(self, t, fd) -> None:
+        from pxr import Vt
+
+        from .motion import point_velocities
+
+        prev, nxt = fd.i_prev, fd.i_next
+        for f in [f for f in self.surfaces if f < prev]:
+            del self.surfaces[f]
         V = self.tpl.n_vertices
+        pts, nrm = self._surface(fd.i, fd.now["backbone"])
+        pts, nrm = pts.copy(), nrm.copy()
+        dead = ~np.asarray(fd.now["alive"], bool)
+        p3, n3 = pts.reshape(self.N, V, 3), nrm.reshape(self.N, V, 3)
+        p3[dead] = np.asarray(fd.now["backbone"], np.float64)[dead, :1]      # collapsed onto the head, as drawn
+        n3[dead] = (0.0, 0.0, 1.0)
+        vel = point_velocities(fd.now["velocity"], fd.prev["position"], fd.next["position"],
+                               self._surface(prev, fd.prev["backbone"])[0].reshape(self.N, V, 3),
+                               self._surface(nxt, fd.next["backbone"])[0].reshape(self.N, V, 3), fd.dt)
+        vel[dead] = 0.0
+        vel = vel.astype(np.float32)
         if self.per_fish:
-            p3 = self.pts.reshape(self.N, V, 3)
             lo, hi = p3.min(axis=1), p3.max(axis=1)
-            for i, (pa, na, ea) in enumerate(self.meshes):
-                pa.Set(Vt.Vec3fArray.FromNumpy(p3[i]), t)
-                na.Set(Vt.Vec3fArray.FromNumpy(self.nrm[i * V:(i + 1) * V]), t)
-                ea.Set(Vt.Vec3fArray.FromNumpy(np.stack([lo[i], hi[i]])), t)
+            for k, (pa, na, va, ea) in enumerate(self.meshes):
+                pa.Set(Vt.Vec3fArray.FromNumpy(p3[k]), t)
+                na.Set(Vt.Vec3fArray.FromNumpy(n3[k]), t)
+                va.Set(Vt.Vec3fArray.FromNumpy(vel[k]), t)
+                ea.Set(Vt.Vec3fArray.FromNumpy(np.stack([lo[k], hi[k]])), t)
         else:
-            self.mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(self.pts), t)
-            self.mesh.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(self.nrm), t)
-            self.mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(_bounds(self.pts)), t)
-        self.held_states(t, data["mode"], data["alive"])
+            self.mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(pts), t)
+            self.mesh.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(nrm), t)
+            self.mesh.GetVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(vel.reshape(-1, 3)), t)
+            self.mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(_bounds(pts)), t)
+        self.held_states(t, fd.now["mode"], fd.now["alive"])
 
 
 class _CurvesGroup(_Group):
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.elements = ("backbone", "position", "velocity", "alive", "mode")
+
     def define(self):
         from pxr import UsdGeom, Vt
 
@@ -290,7 +332,7 @@ class _CurvesGroup(_Group):
                 c.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(
                     Vt.Vec3fArray.FromNumpy(color[i:i + 1].astype(np.float32)))
                 mode, alive = self._fish_primvars(c.GetPrim(), i)
-                self.curves.append((c.GetPointsAttr(), c.GetExtentAttr()))
+                self.curves.append((c.GetPointsAttr(), c.CreateVelocitiesAttr(), c.GetExtentAttr()))
                 self.fish_mode.append(mode)
                 self.fish_alive.append(alive)
         else:
@@ -298,25 +340,34 @@ class _CurvesGroup(_Group):
             c.CreateWidthsAttr(Vt.FloatArray.FromNumpy(widths.reshape(-1)))
             c.CreateDisplayColorPrimvar(UsdGeom.Tokens.uniform).Set(Vt.Vec3fArray.FromNumpy(color.astype(np.float32)))
             self.mode_pv, self.alive_pv = self._merged_primvars(c.GetPrim(), UsdGeom.Tokens.uniform, 1)
+            c.CreateVelocitiesAttr()
             self.curve = c
 
-    def frame(self, t, data: dict) -> None:
+    def frame(self, t, fd) -> None:
         from pxr import Vt
 
-        bb = np.array(data["backbone"], np.float32)                  # (N, P, 3)
-        dead = ~np.asarray(data["alive"], bool)
+        from .motion import point_velocities
+
+        bb = np.array(fd.now["backbone"], np.float32)               # (N, P, 3)
+        dead = ~np.asarray(fd.now["alive"], bool)
         bb[dead] = bb[dead, :1]                                      # a dead fish collapses onto its head, as drawn
+        vel = point_velocities(fd.now["velocity"], fd.prev["position"], fd.next["position"], fd.prev["backbone"],
+                               fd.next["backbone"], fd.dt)
+        vel[dead] = 0.0
+        vel = vel.astype(np.float32)
         lo = bb.min(axis=1) - self.half_w[:, None]
         hi = bb.max(axis=1) + self.half_w[:, None]
         if self.per_fish:
-            for i, (pa, ea) in enumerate(self.curves):
+            for i, (pa, va, ea) in enumerate(self.curves):
                 pa.Set(Vt.Vec3fArray.FromNumpy(bb[i]), t)
+                va.Set(Vt.Vec3fArray.FromNumpy(vel[i]), t)
                 ea.Set(Vt.Vec3fArray.FromNumpy(np.stack([lo[i], hi[i]]).astype(np.float32)), t)
         else:
             self.curve.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(bb.reshape(-1, 3)), t)
+            self.curve.GetVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(vel.reshape(-1, 3)), t)
             self.curve.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(
                 np.stack([lo.min(axis=0), hi.max(axis=0)]).astype(np.float32)), t)
-        self.held_states(t, data["mode"], data["alive"])
+        self.held_states(t, fd.now["mode"], fd.now["alive"])
 
 
 class _InstancerGroup(_Group):
@@ -325,9 +376,10 @@ class _InstancerGroup(_Group):
     The prototype's origin is the centre of mass (the run's ``position``), +x its heading, +z its back.
     """
 
-    def __init__(self, *a, **kw):
+    def __init__(self, *a, hide=None, **kw):
         super().__init__(*a, **kw)
-        self.elements = ("position", "heading", "backbone", "alive", "mode")
+        self.elements = ("position", "velocity", "heading", "backbone", "alive", "mode")
+        self.hide = hide      # (F, N) bool, optional: fish drawn elsewhere at each exported frame (level of detail)
 
     def head_offset(self) -> float:
         """Distance head − position along the heading, in L, over the first exported frame (median)."""
@@ -381,25 +433,33 @@ class _InstancerGroup(_Group):
         self.orient_f = inst.CreateOrientationsfAttr() if hasattr(inst, "CreateOrientationsfAttr") else None
         self.invisible = _Held()
 
-    def frame(self, t, data: dict) -> None:
+    def frame(self, t, fd) -> None:
         from pxr import Vt
 
-        pos = np.asarray(data["position"], np.float32)
-        q = quaternions(body_frames(data["heading"]))
+        from .motion import angular_velocities
+
+        pos = np.asarray(fd.now["position"], np.float32)
+        q = quaternions(body_frames(fd.now["heading"]))
         scale = np.repeat(self.length[:, None], 3, axis=1).astype(np.float32)
+        alive = np.asarray(fd.now["alive"], bool)
+        vel = np.where(alive[:, None], np.asarray(fd.now["velocity"], np.float32), np.float32(0.0))
+        omega = angular_velocities(body_frames(fd.prev["heading"]), body_frames(fd.next["heading"]), fd.dt)
+        omega[~alive] = 0.0
         inst = self.inst
         inst.GetPositionsAttr().Set(Vt.Vec3fArray.FromNumpy(pos), t)
         inst.GetOrientationsAttr().Set(Vt.QuathArray.FromNumpy(q.astype(np.float16)), t)
         if self.orient_f is not None:     # full precision where the reader knows orientationsf
             self.orient_f.Set(Vt.QuatfArray.FromNumpy(q.astype(np.float32)), t)
         inst.GetScalesAttr().Set(Vt.Vec3fArray.FromNumpy(scale), t)
+        inst.GetVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(vel), t)
+        inst.GetAngularVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(omega.astype(np.float32)), t)
         r = (self.radius * self.length)[:, None]
         ext = np.stack([(pos - r).min(axis=0), (pos + r).max(axis=0)]) if self.N else np.zeros((2, 3))
         inst.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(ext.astype(np.float32)), t)
-        alive = np.asarray(data["alive"], bool)
-        if self.invisible.changed(alive).size:
-            inst.GetInvisibleIdsAttr().Set(Vt.Int64Array.FromNumpy(np.flatnonzero(~alive).astype(np.int64)), t)
-        self.held_states(t, data["mode"], alive)
+        shown = alive if self.hide is None else alive & ~self.hide[fd.k]
+        if self.invisible.changed(shown).size:
+            inst.GetInvisibleIdsAttr().Set(Vt.Int64Array.FromNumpy(np.flatnonzero(~shown).astype(np.int64)), t)
+        self.held_states(t, fd.now["mode"], alive)
 
 
 GROUPS = {"mesh": _MeshGroup, "curves": _CurvesGroup, "instancer": _InstancerGroup}
@@ -434,50 +494,15 @@ def _obstacles(stage, src: Source) -> None:
         s.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set(Vt.Vec3fArray.FromNumpy(color[None]))
 
 
-def write_usd(src: Source, path, as_: str = "mesh", per_fish: bool = False, progress: bool = False,
-              label: str | None = None) -> None:
-    """Write the stage of ``src`` to ``path`` (.usd, .usda or .usdc; the file is written whole here).
+def _groups(stage, src: Source, as_: str, per_fish: bool, lod_distance) -> list:
+    """Define every species' Xform and its representation(s); the groups that then take frames."""
+    from pxr import Sdf, UsdGeom, Vt
 
-    Parameters
-    ----------
-    src : Source
-    path : str or Path
-    as_ : {'mesh', 'curves', 'instancer'}
-    per_fish : bool
-        One prim per fish instead of one merged prim per species (mesh and curves).
-    progress : bool
-        A tqdm bar over frames on stderr.
-    label : str, optional
-        Name shown on the bar (default the file name).
-    """
-    from pxr import Sdf, Usd, UsdGeom, Vt
-    from tqdm import tqdm
+    near = None
+    if lod_distance is not None:
+        from .lod import near_masks
 
-    from .. import __version__
-
-    if as_ not in REPRESENTATIONS:
-        raise SchoolError(f"--as {as_!r} (allowed: {', '.join(REPRESENTATIONS)})")
-    if per_fish and as_ == "instancer":
-        raise SchoolError("--per-fish with --as instancer: an instancer has no fish prims "
-                          "(allowed: --per-fish with --as mesh or curves)")
-    stage = Usd.Stage.CreateNew(str(path))
-    if stage is None:
-        raise SchoolError(f"{path}: cannot create a USD stage there")
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    stage.SetTimeCodesPerSecond(src.rate)
-    stage.SetFramesPerSecond(src.rate)
-    stage.SetStartTimeCode(float(src.frames[0]))
-    stage.SetEndTimeCode(float(src.frames[-1]))
-    root = UsdGeom.Xform.Define(stage, ROOT)
-    stage.SetDefaultPrim(root.GetPrim())
-    stage.GetRootLayer().customLayerData = {
-        "school:run": str(src.path), "school:software_version": __version__,
-        "school:run_software_version": src.run.software_version, "school:seed": int(src.run.seed),
-        "school:representation": as_, "school:per_fish": bool(per_fish)}
-    clock = root.GetPrim().CreateAttribute("school:time", Sdf.ValueTypeNames.Double)
-    clock.SetMetadata("documentation", "run time of this time code, s")
-
+        near = near_masks(src, lod_distance)
     used: set = set()
     groups = []
     for k, sp in enumerate(src.species):
@@ -490,23 +515,109 @@ def write_usd(src: Source, path, as_: str = "mesh", per_fish: bool = False, prog
         x.CreateAttribute("school:modeNames", Sdf.ValueTypeNames.TokenArray).Set(list(sp.mode.names))
         x.CreateAttribute("school:length", Sdf.ValueTypeNames.FloatArray).Set(
             Vt.FloatArray.FromNumpy(np.asarray(sp.length, np.float32)))
-        g = GROUPS[as_](stage, p, sp, k, src, per_fish)
-        g.define()
-        groups.append(g)
+        if as_ == "skel":
+            from .skel import SkelGroup
+
+            if near is None:
+                new = [SkelGroup(stage, p, sp, k, src, per_fish)]
+            else:      # near fish skeletal, the others instancer points; one school:fish id in both
+                new = [SkelGroup(stage, p, sp, k, src, per_fish, members=np.flatnonzero(near[k].any(axis=0)),
+                                 near=near[k]),
+                       _InstancerGroup(stage, p, sp, k, src, per_fish, hide=near[k])]
+        else:
+            new = [GROUPS[as_](stage, p, sp, k, src, per_fish)]
+        for g in new:
+            g.define()
+            groups.append(g)
+    return groups
+
+
+def write_usd(src: Source, path, as_: str = "mesh", per_fish: bool = False, progress: bool = False,
+              label: str | None = None, lod_distance: float | None = None) -> None:
+    """Write the stage of ``src`` to ``path`` (.usd, .usda or .usdc; the file is written whole here).
+
+    Parameters
+    ----------
+    src : Source
+    path : str or Path
+    as_ : {'mesh', 'curves', 'instancer', 'skel'}
+    per_fish : bool
+        One prim per fish instead of one merged prim per species (mesh and curves).
+    progress : bool
+        A tqdm bar over frames on stderr.
+    label : str, optional
+        Name shown on the bar (default the file name).
+    lod_distance : float, optional
+        m, with ``as_='skel'``: fish nearer the camera than this are skeletal, the others instancer points
+        (:mod:`school.export.lod`).
+    """
+    from pxr import Sdf, Usd, UsdGeom
+    from tqdm import tqdm
+
+    from .. import __version__
+    from .motion import FrameData, neighbours, read_at
+
+    if as_ not in REPRESENTATIONS:
+        raise SchoolError(f"--as {as_!r} (allowed: {', '.join(REPRESENTATIONS)})")
+    if per_fish and as_ in ("instancer", "skel"):
+        raise SchoolError(f"--per-fish with --as {as_}: it has no merged prims to split "
+                          "(allowed: --per-fish with --as mesh or curves)")
+    if lod_distance is not None:
+        from .lod import check_distance
+
+        if as_ != "skel":
+            raise SchoolError(f"--lod-distance with --as {as_}: near fish are skeletal, far ones instancer points "
+                              "(allowed: --lod-distance with --as skel)")
+        lod_distance = check_distance(lod_distance)
+    stage = Usd.Stage.CreateNew(str(path))
+    if stage is None:
+        raise SchoolError(f"{path}: cannot create a USD stage there")
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetTimeCodesPerSecond(src.rate)
+    stage.SetFramesPerSecond(src.rate)
+    stage.SetStartTimeCode(float(src.frames[0]))
+    stage.SetEndTimeCode(float(src.frames[-1]))
+    root = UsdGeom.Xform.Define(stage, ROOT)
+    stage.SetDefaultPrim(root.GetPrim())
+    info = {"school:run": str(src.path), "school:software_version": __version__,
+            "school:run_software_version": src.run.software_version, "school:seed": int(src.run.seed),
+            "school:representation": as_, "school:per_fish": bool(per_fish)}
+    if lod_distance is not None:
+        from .lod import CAMERA
+
+        info.update({"school:lod_distance": float(lod_distance), "school:lod_camera": CAMERA})
+    stage.GetRootLayer().customLayerData = info
+    clock = root.GetPrim().CreateAttribute("school:time", Sdf.ValueTypeNames.Double)
+    clock.SetMetadata("documentation", "run time of this time code, s")
+
+    groups = _groups(stage, src, as_, per_fish, lod_distance)
     _obstacles(stage, src)
 
+    n_run = int(src.run.n_frames)
+    run_times = np.asarray(src.run.times, np.float64)
+    species = sorted({g.k for g in groups})
+    elements = {k: sorted({e for g in groups if g.k == k for e in g.elements}) for k in species}
     bar = tqdm(total=len(src.frames), unit="frame", desc=f"export {label or Path(str(path)).name}",
                disable=not progress, leave=True, dynamic_ncols=True)
     with bar:
         for k0, idx in src.blocks():
-            blocks = [{e: src.read(g.sp, e, idx) for e in g.elements} for g in groups]
+            prev, nxt = neighbours(idx, n_run)
+            rows = np.union1d(np.union1d(idx, prev), nxt)           # the block and its neighbours, read at once
+            blocks = {k: {e: read_at(src.species[k], e, rows) for e in elements[k]} for k in species}
+            r_now, r_prev, r_next = (np.searchsorted(rows, a) for a in (idx, prev, nxt))
             for j, i in enumerate(idx):
                 t = Usd.TimeCode(float(i))
                 clock.Set(float(src.times[k0 + j]), t)
+                dt = float(run_times[nxt[j]] - run_times[prev[j]])
+                frame = {k: FrameData({e: a[r_now[j]] for e, a in data.items()},
+                                      {e: a[r_prev[j]] for e, a in data.items()},
+                                      {e: a[r_next[j]] for e, a in data.items()},
+                                      dt, k0 + j, int(i), int(prev[j]), int(nxt[j])) for k, data in blocks.items()}
                 with Sdf.ChangeBlock():
-                    for g, data in zip(groups, blocks):
-                        if g.N:
-                            g.frame(t, {e: a[j] for e, a in data.items()})
+                    for g in groups:
+                        if g.active:
+                            g.frame(t, frame[g.k])
                 bar.update(1)
     stage.GetRootLayer().Save()
 

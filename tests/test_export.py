@@ -1,4 +1,5 @@
-"""`school export` (issue 8): USD stages for animation pipelines, tidy CSV/Parquet tables.
+"""`school export` (issues 8 and 17): USD stages for animation pipelines (meshes, curves, instancer, UsdSkel
+crowds, level of detail, motion blur), tidy CSV/Parquet tables.
 
 The run file is synthetic (school.viz.synthetic: the real recorder, a prescribed swimming wave)
 with 6 mackerel, one tuna predator, one obstacle and a fish that dies at frame 1; swim modes
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import sys
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -96,7 +98,8 @@ def vec(value) -> np.ndarray:
 # -- USD validity and metadata ---------------------------------------------------------------
 @pytest.mark.parametrize("name,kw", [
     ("mesh.usdc", {}), ("mesh_pf.usda", {"per_fish": True}), ("curves.usda", {"as_": "curves"}),
-    ("curves_pf.usdc", {"as_": "curves", "per_fish": True}), ("inst.usd", {"as_": "instancer"})])
+    ("curves_pf.usdc", {"as_": "curves", "per_fish": True}), ("inst.usd", {"as_": "instancer"}),
+    ("skel.usdc", {"as_": "skel"}), ("skel_lod.usda", {"as_": "skel", "lod_distance": 3.0})])
 def test_stage_passes_usdchecker(exported, name, kw):
     """USD validity: every representation (merged and per fish, .usd/.usda/.usdc) passes the compliance checker."""
     assert usd_problems(exported(name, **kw)) == []
@@ -138,14 +141,16 @@ def test_stage_metadata_species_predators_obstacles(exported, run_file):
 
 
 # -- USD round trips ---------------------------------------------------------------------------
-def expected_surface(run, sp, frame):
-    """The renderer's surface of one species at one frame (same template, same kernel)."""
+def expected_surface(run, sp, frame, alive=None):
+    """The renderer's surface of one species at one frame (same template, same kernel); ``alive`` overrides
+    the run's (True draws caught fish too)."""
     from school.export.usd import surface_detail
 
     tpl = template_for_species(sp, *surface_detail(sum(s.count for s in (run[n] for n in run.species))))
     pts = np.zeros((sp.count * tpl.n_vertices, 3), np.float32)
     nrm = np.zeros_like(pts)
-    fill_surface(tpl, sp.backbone[frame], sp.length, np.asarray(sp.alive[frame], bool), pts, nrm)
+    fill_surface(tpl, sp.backbone[frame], sp.length, np.asarray(sp.alive[frame] if alive is None else alive, bool),
+                 pts, nrm)
     return tpl, pts, nrm
 
 
@@ -426,3 +431,323 @@ def test_cli_exports_with_progress_bar(run_file, tmp_path, capsys):
     assert "export shot.usda" in cap.err and "3/3" in cap.err
     assert f"wrote {out}" in cap.out and "3 frames (1..3) at 30 fps" in cap.out
     assert stage(out).GetEndTimeCode() == 3.0
+
+
+# -- issue 17: skeletal fish, motion blur, level of detail ---------------------------------------
+def skinned_world_points(s, root_path: str, frame: float) -> np.ndarray:
+    """The points (V, 3) of the one mesh bound under the SkelRoot at root_path, skinned by usd-core's own
+    UsdSkel (Cache + skinning query, through the instance) and placed in the world by the fish prim."""
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    cache = UsdSkel.Cache()
+    root = UsdSkel.Root(s.GetPrimAtPath(root_path))
+    pred = Usd.TraverseInstanceProxies()
+    cache.Populate(root, pred)
+    (binding,) = cache.ComputeSkelBindings(root, pred)
+    skel = binding.GetSkeleton()
+    xf = cache.GetSkelQuery(skel).ComputeSkinningTransforms(frame)
+    (target,) = binding.GetSkinningTargets()
+    pts = UsdGeom.Mesh(target.GetPrim()).GetPointsAttr().Get(frame)
+    assert target.ComputeSkinnedPoints(xf, pts, frame)
+    world = np.array(UsdGeom.Xformable(skel.GetPrim()).ComputeLocalToWorldTransform(frame))
+    return (np.c_[vec(pts), np.ones(len(pts))] @ world)[:, :3]
+
+
+def renderer_camera(run_file) -> np.ndarray:
+    """(T, 3) camera positions of `school render`'s default camera (follow, 1280×720) at every frame."""
+    from school.viz.scene import Scene
+
+    with open_run(run_file) as run:
+        T = run.n_frames
+    out = np.zeros((T, 3))
+    with Scene(run_file) as scene:
+        for i in range(T):
+            scene.update(i)
+            out[i] = scene.plotter.camera.position
+    return out
+
+
+def test_skel_skinning_equals_the_renderers_surface(exported, run_file):
+    """--as skel: the points usd-core's own UsdSkel skinning computes for every fish at sampled frames equal the
+    renderer's surface of the run's backbones within 1 % of the fish's length (the linear blend of the two joints
+    of each vertex's segment; the test run's synthetic backbones even stretch, which the tail joint's scale follows)."""
+    s = stage(exported("skel.usdc", as_="skel"))
+    worst = 0.0
+    with open_run(run_file) as run:
+        for name in run.species:
+            sp = run[name]
+            for frame in (0, 3, N_FRAMES - 1):
+                tpl, want, _ = expected_surface(run, sp, frame)
+                want = want.reshape(sp.count, tpl.n_vertices, 3)
+                alive = np.asarray(sp.alive[frame], bool)
+                for i in np.flatnonzero(alive):
+                    got = skinned_world_points(s, f"/School/{name}/Skel/fish_{i:04d}", frame)
+                    err = np.linalg.norm(got - want[i], axis=1).max() / sp.length[i]
+                    worst = max(worst, err)
+    assert worst < 0.01
+    assert worst > 0.0          # a real comparison: the blend is not the renderer's kernel
+
+
+def test_skel_follows_usdskel_crowd_conventions(exported, run_file):
+    """--as skel: per species one skeleton of n + 1 joints (head first) and one skinned mesh, bound once in an
+    instanced bind state (one scene-graph prototype per species); each fish an instanceable SkelRoot whose
+    skel:animationSource is its own SkelAnimation; rotations time-sampled, and no per-vertex samples anywhere."""
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    s = stage(exported("skel.usdc", as_="skel"))
+    with open_run(run_file) as run:
+        names = list(run.species)
+        for name in names:
+            sp = run[name]
+            n = sp.backbone.shape[2] - 1
+            skel = UsdSkel.Skeleton(s.GetPrimAtPath(f"/School/{name}/Skel/Prototype/Skeleton"))
+            joints = list(skel.GetJointsAttr().Get())
+            assert len(joints) == n + 1 and joints[-1].count("/") == n
+            body = UsdSkel.BindingAPI(s.GetPrimAtPath(f"/School/{name}/Skel/Prototype/Body"))
+            assert body.GetJointIndicesPrimvar().GetElementSize() == 2
+            anims = set()
+            for i in range(sp.count):
+                fish = s.GetPrimAtPath(f"/School/{name}/Skel/fish_{i:04d}")
+                assert fish.IsInstance() and fish.IsA(UsdSkel.Root)
+                (src,) = UsdSkel.BindingAPI(fish).GetAnimationSourceRel().GetTargets()
+                anim = UsdSkel.Animation(s.GetPrimAtPath(src))
+                assert list(anim.GetJointsAttr().Get()) == joints
+                assert anim.GetRotationsAttr().GetTimeSamples() == list(map(float, range(N_FRAMES)))
+                anims.add(src)
+            assert len(anims) == sp.count
+    assert len(s.GetPrototypes()) == len(names)
+    for prim in Usd.PrimRange.Stage(s, Usd.TraverseInstanceProxies(Usd.PrimAllPrimsPredicate)):
+        if prim.IsA(UsdGeom.PointBased):
+            assert UsdGeom.PointBased(prim).GetPointsAttr().GetNumTimeSamples() == 0, prim.GetPath()
+
+
+def test_skel_writes_translations_once_for_bodies_that_keep_their_length(run_file, tmp_path):
+    """--as skel: a run whose bodies keep their segment lengths (here every backbone moved rigidly, as float32
+    stores it) writes each fish's joint translations and scales once, not per frame; the skinning still matches."""
+    from pxr import UsdSkel
+
+    rigid = tmp_path / "rigid.h5"
+    rigid.write_bytes(run_file.read_bytes())
+    with h5py.File(rigid, "r+") as f:
+        for g in f["particles"].values():
+            bb, pos = g["backbone/value"], g["position/value"][()]
+            b0 = bb[0].astype(np.float64)
+            bb[...] = (b0[None] + (pos - pos[:1])[:, :, None, :]).astype(np.float32)
+    s = stage(export(rigid, tmp_path / "rigid.usdc", as_="skel").path)
+    anim = UsdSkel.Animation(s.GetPrimAtPath("/School/mackerel/Skel/Animations/fish_0001"))
+    assert anim.GetTranslationsAttr().GetNumTimeSamples() == 0 and anim.GetScalesAttr().GetNumTimeSamples() == 0
+    assert anim.GetRotationsAttr().GetNumTimeSamples() == N_FRAMES
+    with open_run(rigid) as run:
+        sp = run["mackerel"]
+        tpl, want, _ = expected_surface(run, sp, N_FRAMES - 1)
+        got = skinned_world_points(s, "/School/mackerel/Skel/fish_0001", N_FRAMES - 1)
+        assert np.linalg.norm(got - want.reshape(sp.count, -1, 3)[1], axis=1).max() < 0.01 * sp.length[1]
+
+
+def test_skel_fish_id_mode_alive_and_visibility(exported, run_file):
+    """--as skel: each fish prim carries its id, its swim mode and alive at every frame (constant primvars), and is
+    invisible once caught."""
+    from pxr import UsdGeom
+
+    s = stage(exported("skel.usdc", as_="skel"))
+    with open_run(run_file) as run:
+        sp = run["mackerel"]
+        mode, alive = np.asarray(sp.mode[:]), np.asarray(sp.alive[:])
+        for i in range(sp.count):
+            prim = s.GetPrimAtPath(f"/School/mackerel/Skel/fish_{i:04d}")
+            pv = UsdGeom.PrimvarsAPI(prim)
+            assert pv.GetPrimvar("school:fish").Get() == i
+            for frame in range(N_FRAMES):
+                assert pv.GetPrimvar("school:mode").Get(frame) == mode[frame, i]
+                assert pv.GetPrimvar("school:alive").Get(frame) == alive[frame, i]
+                vis = UsdGeom.Imageable(prim).ComputeVisibility(frame)
+                assert vis == ("inherited" if alive[frame, i] else "invisible")
+
+
+def _velocity_check(points, velocity, run, sp, frame, stage_points_at):
+    """Velocities at ``frame`` of the fish alive there and at both neighbours: the run's velocity plus the central
+    difference of the points' offsets from the centre of mass (docs/export.md), and an extrapolation over one frame
+    that lands much nearer the next frame's points than standing still does."""
+    T = run.n_frames
+    p, n = max(frame - 1, 0), min(frame + 1, T - 1)
+    t = run.times
+    ok = np.asarray(sp.alive[p], bool) & np.asarray(sp.alive[frame], bool) & np.asarray(sp.alive[n], bool)
+    P = points.reshape(sp.count, -1, 3)
+    Vel = velocity.reshape(sp.count, -1, 3)
+    off = lambda k: stage_points_at(k) - sp.position[k].astype(np.float64)[:, None]  # noqa: E731
+    want = sp.velocity[frame].astype(np.float64)[:, None] + (off(n) - off(p)) / (t[n] - t[p])
+    np.testing.assert_allclose(Vel[ok], want[ok], atol=2e-4)
+    if frame < T - 1:
+        ahead = P[ok] + Vel[ok] * (t[frame + 1] - t[frame])
+        nxt = stage_points_at(frame + 1)[ok]
+        assert np.linalg.norm(ahead - nxt, axis=-1).mean() < 0.25 * np.linalg.norm(P[ok] - nxt, axis=-1).mean()
+    assert np.all(Vel[~np.asarray(sp.alive[frame], bool)] == 0.0)
+
+
+@pytest.mark.parametrize("name,kw", [("rt_mesh_False.usdc", {}), ("rt_curves_False.usda", {"as_": "curves"})])
+def test_point_velocities_for_motion_blur(exported, run_file, name, kw):
+    """Motion blur (--as mesh, --as curves): `velocities` at every frame, one per point, m/s: the run's centre-of-mass
+    velocity plus the backbone's rate (central differences of the body's offsets, one-sided at the ends); zero on
+    caught fish."""
+    from pxr import UsdGeom
+
+    s = stage(exported(name, **kw))
+    with open_run(run_file) as run:
+        for sp_name in run.species:
+            sp = run[sp_name]
+            if kw:
+                prim = UsdGeom.PointBased(s.GetPrimAtPath(f"/School/{sp_name}/Backbones"))
+
+                def at(k, sp=sp):
+                    return sp.backbone[k].astype(np.float64)
+            else:
+                prim = UsdGeom.PointBased(s.GetPrimAtPath(f"/School/{sp_name}/Fish"))
+
+                def at(k, sp=sp):
+                    return expected_surface(run, sp, k, alive=True)[1].reshape(sp.count, -1, 3).astype(np.float64)
+            assert prim.GetVelocitiesAttr().GetTimeSamples() == list(map(float, range(N_FRAMES)))
+            for frame in (0, 2, N_FRAMES - 1):
+                pts, vel = vec(prim.GetPointsAttr().Get(frame)), vec(prim.GetVelocitiesAttr().Get(frame))
+                assert vel.shape == pts.shape
+                _velocity_check(pts, vel, run, sp, frame, at)
+
+
+YAW_RATE = 1.5       # rad/s, the turning run's mackerel
+PITCH_RATE = 0.8     # rad/s, its tuna
+
+
+@pytest.fixture(scope="module")
+def turning_run(run_file, tmp_path_factory):
+    """The module's run with headings that turn at known rates: the mackerel yaw about +z, the tuna pitches."""
+    path = tmp_path_factory.mktemp("turn") / "turn.h5"
+    path.write_bytes(run_file.read_bytes())
+    with h5py.File(path, "r+") as f:
+        t = f["particles/mackerel/heading/time"][()]
+        for name, rate in (("mackerel", YAW_RATE), ("tuna", PITCH_RATE)):
+            h = f[f"particles/{name}/heading/value"]
+            phase = np.arange(h.shape[1]) * 0.7
+            a = rate * t[:, None] + phase[None]
+            if name == "mackerel":
+                h[...] = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=2).astype(np.float32)
+            else:
+                h[...] = np.stack([np.cos(a), np.zeros_like(a), np.sin(a)], axis=2).astype(np.float32)
+    return path
+
+
+def test_instancer_velocities_and_angular_velocities(turning_run, tmp_path):
+    """Motion blur (--as instancer): `velocities` are the run's velocities, `angularVelocities` (deg/s, world axes)
+    the rate of the body frames; usd-core's own extrapolation from a frame then turns each instance halfway to the
+    heading half a frame later, and a caught fish stands still."""
+    from pxr import Gf, UsdGeom
+
+    from school.export.usd import body_frames
+
+    s = stage(export(turning_run, tmp_path / "turn.usdc", as_="instancer").path)
+    rate = s.GetTimeCodesPerSecond()
+    with open_run(turning_run) as run:
+        for name, axis, w in (("mackerel", np.array([0.0, 0.0, 1.0]), YAW_RATE),
+                              ("tuna", np.array([0.0, -1.0, 0.0]), PITCH_RATE)):
+            sp = run[name]
+            inst = UsdGeom.PointInstancer(s.GetPrimAtPath(f"/School/{name}/Instancer"))
+            for frame in (0, 2, N_FRAMES - 1):
+                alive = np.asarray(sp.alive[frame], bool)
+                v = vec(inst.GetVelocitiesAttr().Get(frame))
+                np.testing.assert_array_equal(v[alive], sp.velocity[frame][alive].astype(np.float64))
+                assert np.all(v[~alive] == 0.0)
+                omega = vec(inst.GetAngularVelocitiesAttr().Get(frame))
+                np.testing.assert_allclose(omega[alive], np.degrees(w) * np.broadcast_to(axis, omega[alive].shape),
+                                           rtol=1e-3, atol=1e-3)
+                assert np.all(omega[~alive] == 0.0)
+                half = 0.5 / rate                                # s: half a time code
+                xf = inst.ComputeInstanceTransformsAtTime(frame + 0.5, frame, UsdGeom.PointInstancer.IncludeProtoXform,
+                                                          UsdGeom.PointInstancer.IgnoreMask)
+                h = sp.heading[frame].astype(np.float64)
+                a = w * half
+                if name == "mackerel":
+                    c, s_ = np.cos(a), np.sin(a)
+                    want = np.stack([c * h[:, 0] - s_ * h[:, 1], s_ * h[:, 0] + c * h[:, 1], h[:, 2]], axis=1)
+                else:
+                    c, s_ = np.cos(a), np.sin(a)
+                    want = np.stack([c * h[:, 0] - s_ * h[:, 2], h[:, 1], s_ * h[:, 0] + c * h[:, 2]], axis=1)
+                for i in np.flatnonzero(alive):
+                    row = np.array(Gf.Matrix4d(xf[int(i)]).ExtractRotationMatrix())[0]
+                    np.testing.assert_allclose(row / np.linalg.norm(row), want[i], atol=3e-3)
+                assert np.abs(want - h).max() > 5e-3             # half a frame does turn the fish
+
+
+def test_lod_stage_near_fish_skeletal_far_fish_points(run_file, tmp_path):
+    """--lod-distance D: in one stage the fish within D of the renderer's default camera are skeletal and the others
+    instancer points: at every frame each living fish is drawn by exactly one of them, and a skeletal fish's
+    school:fish is its instancer id."""
+    from pxr import UsdGeom
+
+    cam = renderer_camera(run_file)
+    with open_run(run_file) as run:
+        dist = {n: np.linalg.norm(np.asarray(run[n].position[:], np.float64) - cam[:, None], axis=2)
+                for n in run.species}
+    D = float(np.median(dist["mackerel"]))
+    s = stage(export(run_file, tmp_path / "lod.usda", lod_distance=D).path)
+    assert s.GetRootLayer().customLayerData["school:lod_distance"] == D
+    assert usd_problems(tmp_path / "lod.usda") == []
+    with open_run(run_file) as run:
+        for name in run.species:
+            sp = run[name]
+            near = dist[name] <= D
+            inst = UsdGeom.PointInstancer(s.GetPrimAtPath(f"/School/{name}/Instancer"))
+            assert list(inst.GetIdsAttr().Get()) == list(range(sp.count))
+            fish_pv = list(UsdGeom.PrimvarsAPI(inst.GetPrim()).GetPrimvar("school:fish").Get())
+            assert fish_pv == list(range(sp.count))
+            skel = {i: s.GetPrimAtPath(f"/School/{name}/Skel/fish_{i:04d}") for i in range(sp.count)}
+            for i, prim in skel.items():
+                assert bool(prim) == bool(near[:, i].any())
+                if prim:
+                    assert UsdGeom.PrimvarsAPI(prim).GetPrimvar("school:fish").Get() == i
+            for frame in range(N_FRAMES):
+                alive = np.asarray(sp.alive[frame], bool)
+                hidden = set(inst.GetInvisibleIdsAttr().Get(frame))
+                for i in range(sp.count):
+                    as_points = i not in hidden
+                    as_skel = bool(skel[i]) and UsdGeom.Imageable(skel[i]).ComputeVisibility(frame) == "inherited"
+                    assert (as_points, as_skel) == ((alive[i] and not near[frame, i]), (alive[i] and near[frame, i]))
+    assert (dist["mackerel"] <= D).any() and (dist["mackerel"] > D).any()
+
+
+def test_school_export_skel_with_lod_through_the_installed_command(run_file, tmp_path):
+    """The installed `school export RUN.h5 -o SHOT.usd --as skel --lod-distance D`, as a subprocess: exit 0, the
+    report line, and a skeletal stage with its instancer."""
+    import os
+    import shutil
+    import subprocess
+
+    exe = Path(sys.executable).with_name("school")
+    exe = str(exe) if exe.exists() else shutil.which("school")
+    assert exe, "the `school` command is not installed (pip install -e .)"
+    out = tmp_path / "shot.usd"
+    r = subprocess.run([exe, "export", str(run_file), "-o", str(out), "--as", "skel", "--lod-distance", "1000",
+                        "--no-progress"], capture_output=True, text=True, env={**os.environ, "NUMBA_NUM_THREADS": "1"},
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert f"wrote {out}" in r.stdout and f"{N_FRAMES} frames" in r.stdout
+    s = stage(out)
+    assert s.GetRootLayer().customLayerData["school:representation"] == "skel"
+    assert s.GetPrimAtPath("/School/mackerel/Skel/fish_0000").IsInstance()
+    assert s.GetPrimAtPath("/School/mackerel/Instancer")
+
+
+@pytest.mark.parametrize("out,opts,names", [
+    ("shot.usda", ["--as", "mesh", "--lod-distance", "5"], ["--lod-distance", "allowed: --lod-distance with --as skel"]),
+    ("shot.usda", ["--lod-distance", "-1"], ["--lod-distance", "allowed: a positive distance"]),
+    ("shot.usda", ["--lod-distance", "near"], ["--lod-distance", "allowed: a positive distance"]),
+    ("tracks.csv", ["--lod-distance", "5"], ["tracks.csv", "allowed"]),
+    ("shot.usda", ["--as", "skel", "--per-fish"], ["--per-fish", "allowed"]),
+])
+def test_bad_skel_and_lod_options_are_one_clear_error(run_file, tmp_path, capsys, out, opts, names):
+    """--as skel / --lod-distance misuse: exit 2, one line naming the option and the allowed values, nothing written."""
+    out_dir = tmp_path / "out"
+    code = main(["export", str(run_file), "-o", str(out_dir / out), "--no-progress", *opts])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and err.startswith("school: ")
+    for n in names:
+        assert n in err
+    assert not out_dir.exists() or list(out_dir.iterdir()) == []

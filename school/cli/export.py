@@ -15,9 +15,13 @@ def add_parser(sub):
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="SHOT.usd|.usda|.usdc or TRACKS.csv|.parquet")
     p.add_argument("--as", dest="as_", choices=REPRESENTATIONS, default=None,
                    help="USD fish: mesh (the renderer's surface, default) | curves (backbones) | instancer "
-                        "(one prototype fish, for huge or point-agent schools)")
+                        "(one prototype fish, for huge or point-agent schools) | skel (UsdSkel crowd: one skeleton "
+                        "per species, an animation per fish)")
     p.add_argument("--per-fish", action="store_true",
                    help="USD mesh/curves: one prim per fish instead of one per species")
+    p.add_argument("--lod-distance", metavar="D", default=None,
+                   help="USD: fish within D m of the camera (school render's default) are skeletal, the others "
+                        "instancer points, in one stage (implies --as skel)")
     p.add_argument("--frames", metavar="A:B", help="run frames A..B-1 (Python slice, A:B:S takes every S-th)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
@@ -27,7 +31,7 @@ def run(args) -> int:
     from ..export import export
 
     res = export(args.run, args.output, as_=args.as_, per_fish=args.per_fish, frames=args.frames,
-                 progress=not args.no_progress)
+                 progress=not args.no_progress, lod_distance=args.lod_distance)
     n = len(res.frames)
     what = f"{res.rows} rows, " if res.kind != "usd" else ""
     print(f"wrote {', '.join(map(str, res.files))}: {what}{n} frame{'s' if n != 1 else ''} "

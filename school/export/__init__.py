@@ -76,6 +76,13 @@ def export(run_path, out_path, as_: str | None = None, per_fish: bool = False, f
         rep = ("mesh" if lod_distance is None else "skel") if as_ is None else as_
         if rep not in REPRESENTATIONS:
             raise SchoolError(f"{out}: --as {rep!r} (allowed: {', '.join(REPRESENTATIONS)})")
+        if lod_distance is not None:
+            from .lod import check_distance
+
+            if rep != "skel":
+                raise SchoolError(f"{out}: --lod-distance with --as {rep}: near fish are skeletal, far ones instancer "
+                                  "points (allowed: --lod-distance with --as skel, or without --as)")
+            lod_distance = check_distance(lod_distance)
     else:
         if as_ is not None or per_fish or lod_distance is not None:
             raise SchoolError(f"{out}: --as, --per-fish and --lod-distance choose a USD representation; a {kind} "

@@ -49,26 +49,25 @@ def read_at(sp, element: str, frames: np.ndarray) -> np.ndarray:
     return np.asarray(sp[element][frames])
 
 
-def rate(offset_prev: np.ndarray, offset_next: np.ndarray, dt: float) -> np.ndarray:
-    """Central difference (offset_next − offset_prev) / dt; zeros when dt = 0 (one frame)."""
-    if dt <= 0.0:
-        return np.zeros(np.broadcast_shapes(offset_prev.shape, offset_next.shape), np.float64)
-    return (np.asarray(offset_next, np.float64) - np.asarray(offset_prev, np.float64)) / dt
-
-
 def point_velocities(v_com, x_prev, x_next, p_prev, p_next, dt: float) -> np.ndarray:
-    """Velocities (N, M, 3) m/s of M body points per fish.
+    """Velocities (N, M, 3) m/s of M body points per fish, in the points' float type.
 
     Parameters
     ----------
     v_com : array (N, 3) m/s, the run's centre-of-mass velocity at the frame
     x_prev, x_next : array (N, 3) m, centres of mass at the neighbouring frames
     p_prev, p_next : array (N, M, 3) m, the points at the neighbouring frames
-    dt : float, s, time between the neighbouring frames
+    dt : float, s, time between the neighbouring frames (0: a one-frame run, the bodies' rates are 0)
     """
-    off = rate(np.asarray(p_prev, np.float64) - np.asarray(x_prev, np.float64)[:, None],
-               np.asarray(p_next, np.float64) - np.asarray(x_next, np.float64)[:, None], dt)
-    return np.asarray(v_com, np.float64)[:, None, :] + off
+    tp = np.result_type(p_prev, p_next, np.float32)
+    v = np.empty(np.broadcast_shapes(np.shape(p_prev), np.shape(p_next)), tp)
+    v[...] = np.asarray(v_com, tp)[:, None, :]
+    if dt > 0.0:     # whole arrays, in place: these are every vertex of every fish
+        off = np.subtract(p_next, p_prev, dtype=tp)
+        off -= (np.asarray(x_next, tp) - np.asarray(x_prev, tp))[:, None, :]
+        off *= tp.type(1.0 / dt)
+        v += off
+    return v
 
 
 def angular_velocities(R_prev: np.ndarray, R_next: np.ndarray, dt: float) -> np.ndarray:
@@ -86,4 +85,4 @@ def angular_velocities(R_prev: np.ndarray, R_next: np.ndarray, dt: float) -> np.
     return np.degrees(axis * (angle / dt)[:, None])
 
 
-__all__ = ["FrameData", "neighbours", "read_at", "rate", "point_velocities", "angular_velocities"]
+__all__ = ["FrameData", "neighbours", "read_at", "point_velocities", "angular_velocities"]

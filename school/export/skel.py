@@ -86,7 +86,7 @@ def joint_pose(backbone: np.ndarray, length: np.ndarray):
     L = np.asarray(length, np.float64)
     R, chord = chord_frames(bb)
     local = R.copy()
-    local[:, 1:] = np.einsum("mjki,mjkl->mjil", R[:, :-1], R[:, 1:])   # R_{j−1}ᵀ · R_j
+    local[:, 1:] = np.swapaxes(R[:, :-1], -1, -2) @ R[:, 1:]           # R_{j−1}ᵀ · R_j
     rot = quaternions(local.reshape(-1, 3, 3)).reshape(M, P, 4)
     trans = np.zeros((M, P, 3))
     trans[:, 1:, 0] = -chord / L[:, None]
@@ -144,6 +144,60 @@ class _Sparse:
         for m in np.flatnonzero(self.sampled):
             self.layer.SetTimeSample(self.paths[m], t, self.make(self.value[m]))
         self.times.append(t)
+
+
+class _Spec:
+    """An attribute written straight into the layer (``Set(value, time)``, as a UsdAttribute takes it)."""
+
+    def __init__(self, layer, path):
+        self.layer, self.path = layer, path
+
+    def Set(self, value, t) -> None:  # noqa: N802  (UsdAttribute's name)
+        self.layer.SetTimeSample(self.path, t.GetValue(), value)
+
+
+def _attribute(prim, name: str, tp, value=None, uniform: bool = False, interpolation: str | None = None):
+    from pxr import Sdf
+
+    a = Sdf.AttributeSpec(prim, name, tp, Sdf.VariabilityUniform if uniform else Sdf.VariabilityVarying)
+    if interpolation:
+        a.SetInfo("interpolation", interpolation)
+    if value is not None:
+        a.default = value
+    return a
+
+
+def _animation_spec(layer, path: str, joints: list[str]) -> None:
+    """An empty SkelAnimation over ``joints`` (its arrays are written per frame)."""
+    from pxr import Sdf
+
+    T = Sdf.ValueTypeNames
+    prim = Sdf.CreatePrimInLayer(layer, path)
+    prim.specifier, prim.typeName = Sdf.SpecifierDef, "SkelAnimation"
+    _attribute(prim, "joints", T.TokenArray, joints, uniform=True)
+    for name, tp in (("rotations", T.QuatfArray), ("translations", T.Float3Array), ("scales", T.Half3Array)):
+        _attribute(prim, name, tp)
+
+
+def _fish_spec(layer, path: str, proto: str, anim: str, length: float, fish: int, tint) -> None:
+    """One fish: an instanceable SkelRoot referencing the species' bind state, driven by its animation."""
+    from pxr import Gf, Sdf
+
+    T = Sdf.ValueTypeNames
+    prim = Sdf.CreatePrimInLayer(layer, path)
+    prim.specifier, prim.typeName = Sdf.SpecifierDef, "SkelRoot"
+    prim.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkelBindingAPI"]))
+    prim.referenceList.Prepend(Sdf.Reference(primPath=Sdf.Path(proto)))
+    prim.instanceable = True
+    Sdf.RelationshipSpec(prim, "skel:animationSource", custom=False).targetPathList.explicitItems = [Sdf.Path(anim)]
+    _attribute(prim, "xformOp:translate", T.Float3)
+    _attribute(prim, "xformOp:scale", T.Float3, Gf.Vec3f(length))
+    _attribute(prim, "xformOpOrder", T.TokenArray, ["xformOp:translate", "xformOp:scale"], uniform=True)
+    _attribute(prim, "visibility", T.Token, uniform=False)
+    _attribute(prim, "primvars:school:fish", T.Int, fish, interpolation="constant")
+    _attribute(prim, "primvars:school:mode", T.Int, interpolation="constant")
+    _attribute(prim, "primvars:school:alive", T.Bool, interpolation="constant")
+    _attribute(prim, "primvars:school:tint", T.Color3f, Gf.Vec3f(*map(float, tint)), interpolation="constant")
 
 
 class SkelGroup(_Group):
@@ -212,35 +266,25 @@ class SkelGroup(_Group):
         binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
 
         UsdGeom.Scope.Define(stage, f"{base}/Animations")
-        tints = colors.mean(axis=1)
-        self.fish_mode, self.fish_alive, self.visibility = [], [], []
-        rot_paths, trans_paths, scale_paths, head_paths = [], [], [], []
-        for i, name in zip(self.members, self.names):
-            anim = UsdSkel.Animation.Define(stage, f"{base}/Animations/{name}")
-            anim.CreateJointsAttr(joints)
-            rot_paths.append(anim.CreateRotationsAttr().GetPath())
-            trans_paths.append(anim.CreateTranslationsAttr().GetPath())
-            scale_paths.append(anim.CreateScalesAttr().GetPath())
-            fish = UsdSkel.Root.Define(stage, f"{base}/{name}")
-            prim = fish.GetPrim()
-            prim.GetReferences().AddInternalReference(proto)
-            prim.SetInstanceable(True)
-            UsdSkel.BindingAPI.Apply(prim).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
-            head = fish.AddTranslateOp(UsdGeom.XformOp.PrecisionFloat)
-            fish.AddScaleOp(UsdGeom.XformOp.PrecisionFloat).Set(Gf.Vec3f(float(self.length[i])))
-            head_paths.append(head.GetAttr().GetPath())
-            mode, alive = self._fish_primvars(prim, int(i))
-            UsdGeom.PrimvarsAPI(prim).CreatePrimvar("school:tint", Sdf.ValueTypeNames.Color3f,
-                                                    UsdGeom.Tokens.constant).Set(Gf.Vec3f(*map(float, tints[i])))
-            self.fish_mode.append(mode)
-            self.fish_alive.append(alive)
-            self.visibility.append(fish.CreateVisibilityAttr())
         layer = stage.GetRootLayer()
-        self.layer, self.rot_paths, self.head_paths = layer, rot_paths, head_paths
-        self.translations = _Sparse(layer, trans_paths, lambda v: Vt.Vec3fArray.FromNumpy(v.astype(np.float32)),
-                                    TRANSLATION_HOLD)
+        tints = colors.mean(axis=1)
+        names = [(f"{base}/Animations/{name}", f"{base}/{name}") for name in self.names]
+        with Sdf.ChangeBlock():      # thousands of prims: written as specs, without recomposing between them
+            for (anim, fish), i in zip(names, self.members):
+                _animation_spec(layer, anim, joints)
+                _fish_spec(layer, fish, proto, anim, float(self.length[i]), int(i), tints[i])
+        P = Sdf.Path
+        self.layer = layer
+        self.rot_paths = [P(a).AppendProperty("rotations") for a, _ in names]
+        self.head_paths = [P(f).AppendProperty("xformOp:translate") for _, f in names]
+        self.fish_mode = [_Spec(layer, P(f).AppendProperty("primvars:school:mode")) for _, f in names]
+        self.fish_alive = [_Spec(layer, P(f).AppendProperty("primvars:school:alive")) for _, f in names]
+        self.visibility = [_Spec(layer, P(f).AppendProperty("visibility")) for _, f in names]
+        self.translations = _Sparse(layer, [P(a).AppendProperty("translations") for a, _ in names],
+                                    lambda v: Vt.Vec3fArray.FromNumpy(v.astype(np.float32)), TRANSLATION_HOLD)
         # Scales are half precision in UsdSkel: compared as written, so a body that keeps its length writes one.
-        self.scales = _Sparse(layer, scale_paths, lambda v: Vt.Vec3hArray.FromNumpy(v.astype(np.float16)), 0.0)
+        self.scales = _Sparse(layer, [P(a).AppendProperty("scales") for a, _ in names],
+                              lambda v: Vt.Vec3hArray.FromNumpy(v.astype(np.float16)), 0.0)
         self.last_q = None
         self.shown = _Held()
 

@@ -285,7 +285,7 @@ class _MeshGroup(_Group):
                                self._surface(prev, fd.prev["backbone"])[0].reshape(self.N, V, 3),
                                self._surface(nxt, fd.next["backbone"])[0].reshape(self.N, V, 3), fd.dt)
         vel[dead] = 0.0
-        vel = vel.astype(np.float32)
+        vel = vel.astype(np.float32, copy=False)
         if self.per_fish:
             lo, hi = p3.min(axis=1), p3.max(axis=1)
             for k, (pa, na, va, ea) in enumerate(self.meshes):
@@ -354,7 +354,7 @@ class _CurvesGroup(_Group):
         vel = point_velocities(fd.now["velocity"], fd.prev["position"], fd.next["position"], fd.prev["backbone"],
                                fd.next["backbone"], fd.dt)
         vel[dead] = 0.0
-        vel = vel.astype(np.float32)
+        vel = vel.astype(np.float32, copy=False)
         lo = bb.min(axis=1) - self.half_w[:, None]
         hi = bb.max(axis=1) + self.half_w[:, None]
         if self.per_fish:

@@ -31,7 +31,7 @@ os.environ.setdefault("NUMBA_CACHE_DIR", str(Path(__file__).resolve().parents[1]
 
 TARGET_S = 30.0      # USD, 1000 fish × 300 frames
 TARGET_RATIO = 10.0  # --as mesh bytes / --as skel bytes
-LOD_DISTANCE = 10.0  # m, the `lod` case
+LOD_DISTANCE = 16.0  # m, the `lod` case: about the nearest quarter of the school from the follow camera
 CASES = {"mesh": ("shot.usdc", {}), "mesh-per-fish": ("shot_pf.usdc", {"per_fish": True}),
          "skel": ("shot_skel.usdc", {"as_": "skel"}),
          "lod": ("shot_lod.usdc", {"as_": "skel", "lod_distance": LOD_DISTANCE}),

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .usd import _Group, _Held, body_frames, quaternions, species_colors, surface_detail
+from .usd import _Group, _Held, body_frames, quaternions, species_colors, static_mesh, surface_detail
 
 TRANSLATION_HOLD = 1e-5     # L: a chord changing less than this keeps its written value (float32 noise is ~3e-6)
 
@@ -245,14 +245,7 @@ class SkelGroup(_Group):
         skel.CreateRestTransformsAttr(Vt.Matrix4dArray(rest))
 
         pts, nrm = rest_surface(tpl)
-        body = UsdGeom.Mesh.Define(stage, f"{proto}/Body")
-        body.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-        body.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
-        body.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
-        body.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(nrm)).SetMetadata("interpolation", UsdGeom.Tokens.vertex)
-        body.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(tpl.n_faces, 3, np.int32)))
-        body.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(tpl.faces.reshape(-1).astype(np.int32)))
-        body.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(axis=0), pts.max(axis=0)])))
+        body = static_mesh(stage, f"{proto}/Body", tpl, pts, nrm)
         V = tpl.n_vertices
         colors = species_colors(self.src, self.k, self.sp, tpl).reshape(self.N, V, 3)
         # As the instancer: the mean countershaded colour on the shared mesh, each fish's tint on its prim.

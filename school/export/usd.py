@@ -133,6 +133,21 @@ def _bounds(points):
     return out
 
 
+def static_mesh(stage, path: str, tpl, pts: np.ndarray, nrm: np.ndarray):
+    """A UsdGeom.Mesh of one fish that does not move: the template's triangles, points and vertex normals (V, 3)."""
+    from pxr import UsdGeom, Vt
+
+    m = UsdGeom.Mesh.Define(stage, path)
+    m.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    m.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)     # the template winds outward, CCW
+    m.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
+    m.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(nrm)).SetMetadata("interpolation", UsdGeom.Tokens.vertex)
+    m.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(tpl.n_faces, 3, np.int32)))
+    m.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(tpl.faces.reshape(-1).astype(np.int32)))
+    m.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(axis=0), pts.max(axis=0)])))
+    return m
+
+
 class _Held:
     """Author an int/bool per-fish value only at frames where it changes (USD holds them between samples)."""
 
@@ -407,14 +422,7 @@ class _InstancerGroup(_Group):
 
         inst = UsdGeom.PointInstancer.Define(self.stage, f"{self.path}/Instancer")
         UsdGeom.Scope.Define(self.stage, f"{self.path}/Instancer/Prototypes")
-        proto = UsdGeom.Mesh.Define(self.stage, f"{self.path}/Instancer/Prototypes/Fish")
-        proto.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-        proto.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
-        proto.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
-        proto.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(nrm)).SetMetadata("interpolation", UsdGeom.Tokens.vertex)
-        proto.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(tpl.n_faces, 3, np.int32)))
-        proto.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(tpl.faces.reshape(-1).astype(np.int32)))
-        proto.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(axis=0), pts.max(axis=0)])))
+        proto = static_mesh(self.stage, f"{self.path}/Instancer/Prototypes/Fish", tpl, pts, nrm)
         # The prototype carries the species' mean countershaded colour; each fish's tint rides on
         # primvars:school:tint (a per-instance displayColor would flatten the countershading in Hydra).
         colors = species_colors(self.src, self.k, self.sp, tpl) if self.N else np.zeros((0, 3), np.float32)

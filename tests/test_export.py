@@ -751,3 +751,17 @@ def test_bad_skel_and_lod_options_are_one_clear_error(run_file, tmp_path, capsys
     for n in names:
         assert n in err
     assert not out_dir.exists() or list(out_dir.iterdir()) == []
+
+
+def test_velocities_use_the_runs_neighbouring_frames_whatever_the_step(exported, run_file, tmp_path):
+    """--frames A:B:S: velocities at an exported frame are those of the full export (the run's frames k ± 1, not
+    k ± S), for points and instances alike."""
+    full_mesh, full_inst = stage(exported("rt_mesh_False.usdc")), stage(exported("rt_inst.usdc", as_="instancer"))
+    step_mesh = stage(export(run_file, tmp_path / "step.usdc", frames="1:6:2").path)
+    step_inst = stage(export(run_file, tmp_path / "step_inst.usdc", as_="instancer", frames="1:6:2").path)
+    for frame in (1, 3, 5):
+        for full, step, path in ((full_mesh, step_mesh, "/School/mackerel/Fish"),
+                                 (full_inst, step_inst, "/School/tuna/Instancer")):
+            want = vec(full.GetPrimAtPath(path).GetAttribute("velocities").Get(frame))
+            np.testing.assert_array_equal(vec(step.GetPrimAtPath(path).GetAttribute("velocities").Get(frame)), want)
+            assert np.abs(want).max() > 0.1

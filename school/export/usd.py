@@ -7,11 +7,15 @@ Layout (``docs/export.md``)::
         Fish                       --as mesh: one merged Mesh (or fish_0000 ... with --per-fish)
         Backbones                  --as curves: one linear BasisCurves, a curve per fish (or fish_0000 ...)
         Instancer                  --as instancer: PointInstancer over Instancer/Prototypes/Fish
+        Skel                       --as skel: UsdSkel crowd (school.export.skel)
     /School/Obstacles/Sphere_<k>   the spheres of the run's [world]
 
-Time code = run frame index; timeCodesPerSecond = the run's frame rate. Z is up, 1 unit = 1 m.
-Per fish: ``primvars:school:fish`` (id), ``primvars:school:mode`` (index into the species'
-``school:modeNames``, per frame) and ``primvars:school:alive`` (per frame).
+With ``--lod-distance`` a species has both Skel (near fish) and Instancer (far fish), see
+school.export.lod. Time code = run frame index; timeCodesPerSecond = the run's frame rate. Z is
+up, 1 unit = 1 m. Per fish: ``primvars:school:fish`` (id), ``primvars:school:mode`` (index into
+the species' ``school:modeNames``, per frame) and ``primvars:school:alive`` (per frame). Points
+and instances carry ``velocities`` (and the instancer ``angularVelocities``) for motion blur,
+see school.export.motion.
 """
 
 from __future__ import annotations
@@ -234,8 +238,6 @@ class _MeshGroup(_Group):
         rings, ring_points = surface_detail(sum(s.count for s in self.src.species))
         self.tpl = tpl = template_for_species(self.sp, rings, ring_points)
         V = tpl.n_vertices
-        self.pts = np.zeros((self.N * V, 3), np.float32)
-        self.nrm = np.zeros((self.N * V, 3), np.float32)
         colors = species_colors(self.src, self.k, self.sp, tpl)
         faces = tpl.faces.astype(np.int32)
 
@@ -631,4 +633,4 @@ def write_usd(src: Source, path, as_: str = "mesh", per_fish: bool = False, prog
 
 
 __all__ = ["write_usd", "REPRESENTATIONS", "body_frames", "quaternions", "profile_widths", "surface_detail",
-           "species_colors"]
+           "species_colors", "static_mesh"]

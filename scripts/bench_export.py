@@ -10,7 +10,7 @@ its length. The run's backbones are therefore first redrawn at their own chord d
 every segment L/n long, as the simulator's are (`--stretched` keeps them as written: the
 skeletal file then also samples its joint translations and tail scale every frame).
 
-    python scripts/bench_export.py                                   # 1000 fish, 300 frames
+    python scripts/bench_export.py                                   # 1000 fish, 300 frames → bench-results/export.json
     python scripts/bench_export.py --fish 1000 --frames 300 --as mesh skel --out bench-results/export.json
 """
 
@@ -96,15 +96,15 @@ def main(argv=None) -> int:
     ap.add_argument("--as", dest="cases", nargs="+", default=["mesh", "skel", "lod", "curves", "instancer", "csv"],
                     choices=list(CASES))
     ap.add_argument("--stretched", action="store_true", help="keep the synthetic wave's stretching backbones")
-    ap.add_argument("--out", help="write the results as JSON here")
+    ap.add_argument("--out", default="bench-results/export.json", help="write the results as JSON here")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as d:
         res = bench(args.fish, args.frames, args.cases, Path(d), args.stretched)
     res["machine"] = {"python": sys.version.split()[0], "platform": platform.platform(), "cpus": os.cpu_count(),
                       "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else None}
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(res, indent=2) + "\n")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(res, indent=2) + "\n")
+    print(f"wrote {args.out}")
     misses = [c for c, r in res["exports"].items() if r.get("meets_target") is False]
     if res.get("mesh_over_skel_bytes", {}).get("meets_target") is False and not args.stretched:
         misses.append("skel size")

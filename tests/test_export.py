@@ -99,7 +99,7 @@ def vec(value) -> np.ndarray:
 @pytest.mark.parametrize("name,kw", [
     ("mesh.usdc", {}), ("mesh_pf.usda", {"per_fish": True}), ("curves.usda", {"as_": "curves"}),
     ("curves_pf.usdc", {"as_": "curves", "per_fish": True}), ("inst.usd", {"as_": "instancer"}),
-    ("skel.usdc", {"as_": "skel"}), ("skel_lod.usda", {"as_": "skel", "lod_distance": 3.0})])
+    ("skel.usdc", {"as_": "skel"}), ("skel_lod.usda", {"as_": "skel", "lod_distance": 1000.0})])
 def test_stage_passes_usdchecker(exported, name, kw):
     """USD validity: every representation (merged and per fish, .usd/.usda/.usdc) passes the compliance checker."""
     assert usd_problems(exported(name, **kw)) == []
@@ -765,3 +765,19 @@ def test_velocities_use_the_runs_neighbouring_frames_whatever_the_step(exported,
             want = vec(full.GetPrimAtPath(path).GetAttribute("velocities").Get(frame))
             np.testing.assert_array_equal(vec(step.GetPrimAtPath(path).GetAttribute("velocities").Get(frame)), want)
             assert np.abs(want).max() > 0.1
+
+
+def test_checker_looks_into_the_skeletal_fish(exported, tmp_path):
+    """USD validity: the validators used above do inspect the skel data, through the instances: a fish whose
+    SkelBindingAPI is removed (its skel:animationSource then stands unbound) fails them."""
+    from pxr import Sdf
+
+    bad = tmp_path / "bad_skel.usda"
+    layer = Sdf.Layer.FindOrOpen(str(exported("skel.usdc", as_="skel")))
+    layer.Export(str(bad))
+    layer = Sdf.Layer.FindOrOpen(str(bad))
+    fish = next(p for p in layer.GetPrimAtPath("/School/mackerel/Skel").nameChildren if p.name.startswith("fish_"))
+    fish.SetInfo("apiSchemas", Sdf.TokenListOp())
+    layer.Save()
+    problems = usd_problems(bad)
+    assert problems and all("SkelBindingAPI" in p for p in problems)

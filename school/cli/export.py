@@ -20,9 +20,13 @@ def add_parser(sub):
     options.output(p, "OUT", "SHOT.usd|.usda|.usdc or TRACKS.csv|.parquet", required=True)
     p.add_argument("--as", dest="as_", choices=REPRESENTATIONS, default=None,
                    help="USD fish: mesh (the renderer's surface, default) | curves (backbones) | instancer "
-                        "(one prototype fish, for huge or point-agent schools)")
+                        "(one prototype fish, for huge or point-agent schools) | skel (UsdSkel crowd: one skeleton "
+                        "per species, an animation per fish)")
     p.add_argument("--per-fish", action="store_true",
                    help="USD mesh/curves: one prim per fish instead of one per species")
+    p.add_argument("--lod-distance", metavar="D", default=None,
+                   help="USD: fish within D m of the camera (school render's default) are skeletal, the others "
+                        "instancer points, in one stage (implies --as skel)")
     options.frames(p)
     options.no_progress(p)
     options.overwrite(p)
@@ -37,7 +41,7 @@ def run(args) -> int:
     for out in outs:
         check_output(out, inputs=[args.run], overwrite=args.overwrite)
     res = export(args.run, args.output, as_=args.as_, per_fish=args.per_fish, frames=args.frames,
-                 progress=not args.no_progress)
+                 progress=not args.no_progress, lod_distance=args.lod_distance)
     n = len(res.frames)
     what = f"{res.rows} rows, " if res.kind != "usd" else ""
     print(f"wrote {', '.join(map(str, res.files))}: {what}{n} frame{'s' if n != 1 else ''} "

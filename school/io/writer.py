@@ -25,6 +25,7 @@ Example
 
 from __future__ import annotations
 
+import os
 import time as _time
 import zlib
 from concurrent.futures import ThreadPoolExecutor

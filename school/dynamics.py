@@ -37,11 +37,81 @@ and l = (−sin ψ, cos ψ, 0).
 
 from __future__ import annotations
 
+from operator import attrgetter
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, prange
 
-# hydro coefficient vector
-H_FIN, H_CF, H_CD = range(3)
+
+class BodyConstants(NamedTuple):
+    """Per-species constants of :func:`advance`, packed once by :func:`body_constants`.
+
+    density : float, kg/m³, the body's.  fin : float, fin coefficient c/ρ of
+    L = c·v²·A (dimensionless).  skin_friction, cross_flow : float, drag
+    coefficients C_f (along the body) and C_d (across it).  mass, added, depth,
+    wet : (n,) dimensionless tables (:class:`school.body.BodyTables`).
+    fin_seg (F,) int, fin_frac (F,), fin_area (F,) /L², fin_on (F,) bool: the
+    fins that shed momentum in the swimming plane.
+    """
+
+    density: float
+    fin: float
+    skin_friction: float
+    cross_flow: float
+    mass: np.ndarray
+    added: np.ndarray
+    depth: np.ndarray
+    wet: np.ndarray
+    fin_seg: np.ndarray
+    fin_frac: np.ndarray
+    fin_area: np.ndarray
+    fin_on: np.ndarray
+
+
+def body_constants(body, tables) -> BodyConstants:
+    """Pack a :class:`school.species.Body` and its :class:`school.body.BodyTables` for :func:`advance`."""
+    h = body.hydro
+    return BodyConstants(
+        density=float(body.density), fin=float(h.fin), skin_friction=float(h.skin_friction),
+        cross_flow=float(h.cross_flow), mass=tables.mass, added=tables.added, depth=tables.depth, wet=tables.wet,
+        fin_seg=tables.fin_seg, fin_frac=tables.fin_frac, fin_area=tables.fin_area, fin_on=tables.fin_planar,
+    )
+
+
+class MotionState(NamedTuple):
+    """The arrays of a swimming group that :func:`advance` reads and writes (N fish, n segments).
+
+    shape, shape_new (N, n+1, 2) m: body-frame control points at t and t+dt
+    (shape is overwritten with shape_new).  shape_rate (N, n+1, 2) m/s: their
+    rate at t, overwritten with the rate at t+dt.  momentum (N, 2) kg·m/s and
+    spin (N,) kg·m²/s: total momentum G, K in the world plane.  q (N, 3):
+    planar velocities (U_x, U_y m/s, Ω rad/s).  yaw, pitch (N,) rad.
+    position, velocity, heading (N, 3).  backbone (N, n+1, 3) m, world, output.
+    length (N,) m.  Field names are those of :class:`school.simulation.Group`.
+    """
+
+    shape: np.ndarray
+    shape_new: np.ndarray
+    shape_rate: np.ndarray
+    momentum: np.ndarray
+    spin: np.ndarray
+    q: np.ndarray
+    yaw: np.ndarray
+    pitch: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    heading: np.ndarray
+    backbone: np.ndarray
+    length: np.ndarray
+
+    @classmethod
+    def of(cls, group) -> "MotionState":
+        """The group's arrays themselves (no copy), by name."""
+        return cls._make(_MOTION_FIELDS(group))
+
+
+_MOTION_FIELDS = attrgetter(*MotionState._fields)
 
 
 @njit(cache=True, inline="always")
@@ -53,211 +123,253 @@ def _frame(yaw, pitch):
     return cy, sy, cp, sp
 
 
+@njit(cache=True, inline="always")
+def _world_point(x, i, cy, sy):
+    """World-plane offset of body-frame point i of x (n+1, 2)."""
+    return cy * x[i, 0] - sy * x[i, 1], sy * x[i, 0] + cy * x[i, 1]
+
+
+@njit(cache=True, inline="always")
+def _fluid_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b):
+    """Drag on the segments of one fish at t, and the masses the step needs.
+
+    x, xd (n+1, 2) body-frame points (m) and their rates (m/s). Returns the
+    force (fx, fy) N and moment mz N·m in the world plane, the damping rate
+    lam 1/s of the explicit forces, the lateral mass m_lat kg and the
+    inertia kg·m² about the centre of mass.
+    """
+    n = x.shape[0] - 1
+    L2 = L * L
+    L3 = L2 * L
+    # The damping rate of each force, 2k|v|/m_eff with 1/m_eff = 1/M + r²/I,
+    # is summed in separable parts (l_t, l_n, l_r) so one pass serves.
+    m_body = 0.0
+    m_lat = 0.0
+    inertia = 0.0
+    l_t = 0.0
+    l_n = 0.0
+    l_r = 0.0
+    fx = 0.0
+    fy = 0.0
+    mz = 0.0
+    # world-plane offset and velocity of control point j, carried to j+1
+    bx, by = _world_point(x, 0, cy, sy)
+    vbx = ux - om * by + cy * xd[0, 0] - sy * xd[0, 1]
+    vby = uy + om * bx + sy * xd[0, 0] + cy * xd[0, 1]
+    for j in range(n):
+        ax = bx
+        ay = by
+        vax = vbx
+        vay = vby
+        bx, by = _world_point(x, j + 1, cy, sy)
+        vbx = ux - om * by + cy * xd[j + 1, 0] - sy * xd[j + 1, 1]
+        vby = uy + om * bx + sy * xd[j + 1, 0] + cy * xd[j + 1, 1]
+        tx = (ax - bx) * inv_ds
+        ty = (ay - by) * inv_ds
+        nx = -ty
+        ny = tx
+        rx = 0.5 * (ax + bx)
+        ry = 0.5 * (ay + by)
+        vx = 0.5 * (vax + vbx)
+        vy = 0.5 * (vay + vby)
+        vt = vx * tx + vy * ty
+        vn = vx * nx + vy * ny
+        kt = 0.5 * rho_w * b.skin_friction * b.wet[j] * L2 * abs(vt)
+        kn = 0.5 * rho_w * b.cross_flow * b.depth[j] * L2 * abs(vn)
+        ft = -kt * vt
+        fn = -kn * vn
+        sfx = ft * tx + fn * nx
+        sfy = ft * ty + fn * ny
+        fx += sfx
+        fy += sfy
+        mz += rx * sfy - ry * sfx
+        r2 = rx * rx + ry * ry
+        mj = b.density * b.mass[j] * L3
+        aj = rho_w * b.added[j] * L3
+        m_body += mj
+        m_lat += mj + aj
+        inertia += (mj + aj) * r2
+        l_t += kt
+        l_n += kn
+        l_r += (kt + kn) * r2
+    lam = 2.0 * (l_t / m_body + l_n / m_lat + l_r / inertia)
+    return fx, fy, mz, lam, m_lat, inertia
+
+
+@njit(cache=True, inline="always")
+def _fin_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, fx, fy, mz, lam):
+    """Add the momentum shed by the sharp-edged fins, L = c·ρ·A·|v_n|·v_n (Gates §4), to the
+    force, moment and damping rate of :func:`_fluid_forces`; returns them (fx, fy, mz, lam)."""
+    L2 = L * L
+    for k in range(b.fin_seg.shape[0]):
+        if not b.fin_on[k]:
+            continue
+        j = b.fin_seg[k]
+        w = b.fin_frac[k]
+        ax, ay = _world_point(x, j, cy, sy)
+        bx, by = _world_point(x, j + 1, cy, sy)
+        nx = -(ay - by) * inv_ds
+        ny = (ax - bx) * inv_ds
+        rx = ax + w * (bx - ax)
+        ry = ay + w * (by - ay)
+        dx = xd[j, 0] + w * (xd[j + 1, 0] - xd[j, 0])
+        dy = xd[j, 1] + w * (xd[j + 1, 1] - xd[j, 1])
+        vx = ux - om * ry + cy * dx - sy * dy
+        vy = uy + om * rx + sy * dx + cy * dy
+        vn = vx * nx + vy * ny
+        kf = b.fin * rho_w * b.fin_area[k] * L2
+        lf = -kf * abs(vn) * vn
+        lam += 2.0 * kf * abs(vn) * (1.0 / m_lat + (rx * rx + ry * ry) / inertia)
+        fx += lf * nx
+        fy += lf * ny
+        mz += rx * lf * ny - ry * lf * nx
+    return fx, fy, mz, lam
+
+
+@njit(cache=True, inline="always")
+def _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, ux, uy, om, cy, sy, cp, sp, dt):
+    """Move the momentum G (N, 2), K (N,) of fish f by the impulses of the step, and its
+    position (N, 3) and yaw (N,) by the old velocities."""
+    # Explicit forces are stable while lam·dt stays below 2; past 1 (only in
+    # extreme states: max_dt keeps ordinary swimming well below), cap the
+    # impulses at what stops the relative motion in one step.
+    if lam * dt > 1.0:
+        cap = 1.0 / (lam * dt)
+        fx *= cap
+        fy *= cap
+        mz *= cap
+    munk = ux * G[f, 1] - uy * G[f, 0]
+    G[f, 0] += dt * fx
+    G[f, 1] += dt * fy
+    K[f] += dt * (mz - munk)
+    surge = cy * ux + sy * uy
+    sway = -sy * ux + cy * uy
+    position[f, 0] += dt * (surge * cp * cy - sway * sy)
+    position[f, 1] += dt * (surge * cp * sy + sway * cy)
+    position[f, 2] += dt * (surge * sp)
+    yaw[f] += dt * om
+
+
+@njit(cache=True, inline="always")
+def _solve3(a11, a12, a13, a22, a23, a33, r1, r2, r3):
+    """Solve the symmetric 3×3 system A·q = r by Cramer's rule."""
+    c11 = a22 * a33 - a23 * a23
+    c12 = a13 * a23 - a12 * a33
+    c13 = a12 * a23 - a13 * a22
+    det = a11 * c11 + a12 * c12 + a13 * c13
+    c22 = a11 * a33 - a13 * a13
+    c23 = a12 * a13 - a11 * a23
+    c33 = a11 * a22 - a12 * a12
+    return ((c11 * r1 + c12 * r2 + c13 * r3) / det, (c12 * r1 + c22 * r2 + c23 * r3) / det,
+            (c13 * r1 + c23 * r2 + c33 * r3) / det)
+
+
+@njit(cache=True, inline="always")
+def _velocity_solve(x_old, x_new, xd, g0, g1, k, L, cy, sy, inv_ds, rho_w, b, dt):
+    """Velocities (U_x, U_y, Ω) of one fish from (M_body + M_added)·q = (G, K) − shape-change momentum.
+
+    x_old, x_new (n+1, 2) m: body-frame points at t and t+dt; xd (n+1, 2) is
+    overwritten with their rate (m/s). g0, g1 kg·m/s and k kg·m²/s: the
+    momentum G, K after the step. cy, sy: the new yaw's cosine and sine.
+    """
+    n = x_old.shape[0] - 1
+    L3 = L * L * L
+    a11 = 0.0
+    a12 = 0.0
+    a22 = 0.0
+    a13 = 0.0
+    a23 = 0.0
+    a33 = 0.0
+    r1 = g0
+    r2 = g1
+    r3 = k
+    mt = 0.0
+    for i in range(n + 1):
+        xd[i, 0] = (x_new[i, 0] - x_old[i, 0]) / dt
+        xd[i, 1] = (x_new[i, 1] - x_old[i, 1]) / dt
+    bx, by = _world_point(x_new, 0, cy, sy)
+    for j in range(n):
+        ax = bx
+        ay = by
+        bx, by = _world_point(x_new, j + 1, cy, sy)
+        nx = -(ay - by) * inv_ds
+        ny = (ax - bx) * inv_ds
+        rx = 0.5 * (ax + bx)
+        ry = 0.5 * (ay + by)
+        dxb = 0.5 * (xd[j, 0] + xd[j + 1, 0])
+        dyb = 0.5 * (xd[j, 1] + xd[j + 1, 1])
+        sx = cy * dxb - sy * dyb
+        sy_ = sy * dxb + cy * dyb
+        m = b.density * b.mass[j] * L3
+        a = rho_w * b.added[j] * L3
+        cr = rx * ny - ry * nx
+        sn = sx * nx + sy_ * ny
+        mt += m
+        a11 += a * nx * nx
+        a12 += a * nx * ny
+        a22 += a * ny * ny
+        a13 += a * cr * nx
+        a23 += a * cr * ny
+        a33 += m * (rx * rx + ry * ry) + a * cr * cr
+        r1 -= a * nx * sn
+        r2 -= a * ny * sn
+        r3 -= a * cr * sn  # the body's own shape spin is zero in this frame (see above)
+    return _solve3(a11 + mt, a12, a13, a22 + mt, a23, a33, r1, r2, r3)
+
+
+@njit(cache=True, inline="always")
+def _world_outputs(q, x_new, x_old, position, velocity, heading, backbone, cy, sy, cp, sp):
+    """One fish's velocity, heading (3,) and world backbone (n+1, 3) at t+dt from its planar
+    velocities q (3,), position (3,) and body-frame points x_new (n+1, 2), which also
+    replace x_old. cy, sy, cp, sp: cosine and sine of its yaw and pitch."""
+    ux = q[0]
+    uy = q[1]
+    surge = cy * ux + sy * uy
+    sway = -sy * ux + cy * uy
+    hx = cp * cy
+    hy = cp * sy
+    hz = sp
+    velocity[0] = surge * hx - sway * sy
+    velocity[1] = surge * hy + sway * cy
+    velocity[2] = surge * hz
+    heading[0] = hx
+    heading[1] = hy
+    heading[2] = hz
+    for i in range(x_new.shape[0]):
+        bxf = x_new[i, 0]
+        byl = x_new[i, 1]
+        backbone[i, 0] = position[0] + bxf * hx - byl * sy
+        backbone[i, 1] = position[1] + bxf * hy + byl * cy
+        backbone[i, 2] = position[2] + bxf * hz
+        x_old[i, 0] = bxf
+        x_old[i, 1] = byl
+
+
 @njit(cache=True, parallel=True)
-def advance(x_old, x_new, xdot, G, K, q, yaw, pitch, position, velocity, heading, backbone,
-            length, rho_w, rho_b, mass, added, depth, wet, fin_seg, fin_frac, fin_area, fin_on, hydro, dt):
+def advance(s, b, rho_w, dt):
     """One step of propulsion and dynamics for all fish of a species.
 
-    Shapes: x_old, x_new, xdot (N, n+1, 2) body-frame control points (m) at t
-    and t+dt and their rate at t (m/s; overwritten with the rate at t+dt);
-    G (N, 2) kg·m/s and K (N,) kg·m²/s, total momentum in the world plane;
-    q (N, 3) = (U_x, U_y, Ω) in the world plane; yaw, pitch (N,) rad;
-    position, velocity, heading (N, 3); backbone (N, n+1, 3) world, output;
-    length (N,) m; mass, added, depth, wet (n,) dimensionless tables
-    (:class:`school.body.BodyTables`); fin tables (F,); hydro (3,) = (fin c/ρ,
-    skin friction C_f, cross-flow C_d); rho_w, rho_b kg/m³; dt s.
+    s : :class:`MotionState`, advanced in place.  b : :class:`BodyConstants`
+    of the species.  rho_w : float, water density kg/m³.  dt : float, s.
     """
-    n_fish = x_old.shape[0]
+    # Arrays that the loop writes leave the tuple first: inside a prange, writes
+    # through a namedtuple field are lost (numba issue 7135).
+    x_old, x_new, xdot, G, K, q = s.shape, s.shape_new, s.shape_rate, s.momentum, s.spin, s.q
+    yaw, pitch, position, length = s.yaw, s.pitch, s.position, s.length
+    velocity, heading, backbone = s.velocity, s.heading, s.backbone
     n = x_old.shape[1] - 1
-    n_fin = fin_seg.shape[0]
-    for f in prange(n_fish):
+    for f in prange(x_old.shape[0]):
         L = length[f]
-        L2 = L * L
-        L3 = L2 * L
+        inv_ds = n / L  # control points are exactly L/n apart
         cy, sy, cp, sp = _frame(yaw[f], pitch[f])
         ux = q[f, 0]
         uy = q[f, 1]
         om = q[f, 2]
-
-        # --- fluid forces at t, in the world plane
-        # The damping rate of each force, 2k|v|/m_eff with 1/m_eff = 1/M + r²/I,
-        # is summed in separable parts (l_t, l_n, l_r) so one pass serves.
-        m_body = 0.0
-        m_lat = 0.0
-        inertia = 0.0
-        l_t = 0.0
-        l_n = 0.0
-        l_r = 0.0
-        fx = 0.0
-        fy = 0.0
-        mz = 0.0
-        inv_ds = n / L  # control points are exactly L/n apart
-        # world-plane offset and velocity of control point j, carried to j+1
-        bx = cy * x_old[f, 0, 0] - sy * x_old[f, 0, 1]
-        by = sy * x_old[f, 0, 0] + cy * x_old[f, 0, 1]
-        vbx = ux - om * by + cy * xdot[f, 0, 0] - sy * xdot[f, 0, 1]
-        vby = uy + om * bx + sy * xdot[f, 0, 0] + cy * xdot[f, 0, 1]
-        for j in range(n):
-            ax = bx
-            ay = by
-            vax = vbx
-            vay = vby
-            bx = cy * x_old[f, j + 1, 0] - sy * x_old[f, j + 1, 1]
-            by = sy * x_old[f, j + 1, 0] + cy * x_old[f, j + 1, 1]
-            vbx = ux - om * by + cy * xdot[f, j + 1, 0] - sy * xdot[f, j + 1, 1]
-            vby = uy + om * bx + sy * xdot[f, j + 1, 0] + cy * xdot[f, j + 1, 1]
-            tx = (ax - bx) * inv_ds
-            ty = (ay - by) * inv_ds
-            nx = -ty
-            ny = tx
-            rx = 0.5 * (ax + bx)
-            ry = 0.5 * (ay + by)
-            vx = 0.5 * (vax + vbx)
-            vy = 0.5 * (vay + vby)
-            vt = vx * tx + vy * ty
-            vn = vx * nx + vy * ny
-            kt = 0.5 * rho_w * hydro[H_CF] * wet[j] * L2 * abs(vt)
-            kn = 0.5 * rho_w * hydro[H_CD] * depth[j] * L2 * abs(vn)
-            ft = -kt * vt
-            fn = -kn * vn
-            sfx = ft * tx + fn * nx
-            sfy = ft * ty + fn * ny
-            fx += sfx
-            fy += sfy
-            mz += rx * sfy - ry * sfx
-            r2 = rx * rx + ry * ry
-            mj = rho_b * mass[j] * L3
-            aj = rho_w * added[j] * L3
-            m_body += mj
-            m_lat += mj + aj
-            inertia += (mj + aj) * r2
-            l_t += kt
-            l_n += kn
-            l_r += (kt + kn) * r2
-        lam = 2.0 * (l_t / m_body + l_n / m_lat + l_r / inertia)
-        for k in range(n_fin):
-            if not fin_on[k]:
-                continue
-            j = fin_seg[k]
-            w = fin_frac[k]
-            ax = cy * x_old[f, j, 0] - sy * x_old[f, j, 1]
-            ay = sy * x_old[f, j, 0] + cy * x_old[f, j, 1]
-            bx = cy * x_old[f, j + 1, 0] - sy * x_old[f, j + 1, 1]
-            by = sy * x_old[f, j + 1, 0] + cy * x_old[f, j + 1, 1]
-            nx = -(ay - by) * inv_ds
-            ny = (ax - bx) * inv_ds
-            rx = ax + w * (bx - ax)
-            ry = ay + w * (by - ay)
-            dx = xdot[f, j, 0] + w * (xdot[f, j + 1, 0] - xdot[f, j, 0])
-            dy = xdot[f, j, 1] + w * (xdot[f, j + 1, 1] - xdot[f, j, 1])
-            vx = ux - om * ry + cy * dx - sy * dy
-            vy = uy + om * rx + sy * dx + cy * dy
-            vn = vx * nx + vy * ny
-            kf = hydro[H_FIN] * rho_w * fin_area[k] * L2
-            lf = -kf * abs(vn) * vn
-            lam += 2.0 * kf * abs(vn) * (1.0 / m_lat + (rx * rx + ry * ry) / inertia)
-            fx += lf * nx
-            fy += lf * ny
-            mz += rx * lf * ny - ry * lf * nx
-
-        # Explicit forces are stable while lam·dt stays below 2; past 1 (only in
-        # extreme states: max_dt keeps ordinary swimming well below), cap the
-        # impulses at what stops the relative motion in one step.
-        if lam * dt > 1.0:
-            cap = 1.0 / (lam * dt)
-            fx *= cap
-            fy *= cap
-            mz *= cap
-
-        # --- momentum and positions
-        munk = ux * G[f, 1] - uy * G[f, 0]
-        G[f, 0] += dt * fx
-        G[f, 1] += dt * fy
-        K[f] += dt * (mz - munk)
-        surge = cy * ux + sy * uy
-        sway = -sy * ux + cy * uy
-        position[f, 0] += dt * (surge * cp * cy - sway * sy)
-        position[f, 1] += dt * (surge * cp * sy + sway * cy)
-        position[f, 2] += dt * (surge * sp)
-        yaw[f] += dt * om
-
-        # --- new shape and its rate; solve for the new velocities
-        cy, sy, cp, sp = _frame(yaw[f], pitch[f])
-        a11 = 0.0
-        a12 = 0.0
-        a22 = 0.0
-        a13 = 0.0
-        a23 = 0.0
-        a33 = 0.0
-        r1 = G[f, 0]
-        r2 = G[f, 1]
-        r3 = K[f]
-        mt = 0.0
-        for i in range(n + 1):
-            xdot[f, i, 0] = (x_new[f, i, 0] - x_old[f, i, 0]) / dt
-            xdot[f, i, 1] = (x_new[f, i, 1] - x_old[f, i, 1]) / dt
-        bx = cy * x_new[f, 0, 0] - sy * x_new[f, 0, 1]
-        by = sy * x_new[f, 0, 0] + cy * x_new[f, 0, 1]
-        for j in range(n):
-            ax = bx
-            ay = by
-            bx = cy * x_new[f, j + 1, 0] - sy * x_new[f, j + 1, 1]
-            by = sy * x_new[f, j + 1, 0] + cy * x_new[f, j + 1, 1]
-            nx = -(ay - by) * inv_ds
-            ny = (ax - bx) * inv_ds
-            rx = 0.5 * (ax + bx)
-            ry = 0.5 * (ay + by)
-            dxb = 0.5 * (xdot[f, j, 0] + xdot[f, j + 1, 0])
-            dyb = 0.5 * (xdot[f, j, 1] + xdot[f, j + 1, 1])
-            sx = cy * dxb - sy * dyb
-            sy_ = sy * dxb + cy * dyb
-            m = rho_b * mass[j] * L3
-            a = rho_w * added[j] * L3
-            cr = rx * ny - ry * nx
-            sn = sx * nx + sy_ * ny
-            mt += m
-            a11 += a * nx * nx
-            a12 += a * nx * ny
-            a22 += a * ny * ny
-            a13 += a * cr * nx
-            a23 += a * cr * ny
-            a33 += m * (rx * rx + ry * ry) + a * cr * cr
-            r1 -= a * nx * sn
-            r2 -= a * ny * sn
-            r3 -= a * cr * sn  # the body's own shape spin is zero in this frame (see above)
-        a11 += mt
-        a22 += mt
-        # symmetric 3x3 solve (Cramer)
-        c11 = a22 * a33 - a23 * a23
-        c12 = a13 * a23 - a12 * a33
-        c13 = a12 * a23 - a13 * a22
-        det = a11 * c11 + a12 * c12 + a13 * c13
-        c22 = a11 * a33 - a13 * a13
-        c23 = a12 * a13 - a11 * a23
-        c33 = a11 * a22 - a12 * a12
-        q[f, 0] = (c11 * r1 + c12 * r2 + c13 * r3) / det
-        q[f, 1] = (c12 * r1 + c22 * r2 + c23 * r3) / det
-        q[f, 2] = (c13 * r1 + c23 * r2 + c33 * r3) / det
-
-        # --- world outputs at t+dt
-        ux = q[f, 0]
-        uy = q[f, 1]
-        surge = cy * ux + sy * uy
-        sway = -sy * ux + cy * uy
-        hx = cp * cy
-        hy = cp * sy
-        hz = sp
-        velocity[f, 0] = surge * hx - sway * sy
-        velocity[f, 1] = surge * hy + sway * cy
-        velocity[f, 2] = surge * hz
-        heading[f, 0] = hx
-        heading[f, 1] = hy
-        heading[f, 2] = hz
-        for i in range(n + 1):
-            bxf = x_new[f, i, 0]
-            byl = x_new[f, i, 1]
-            backbone[f, i, 0] = position[f, 0] + bxf * hx - byl * sy
-            backbone[f, i, 1] = position[f, 1] + bxf * hy + byl * cy
-            backbone[f, i, 2] = position[f, 2] + bxf * hz
-            x_old[f, i, 0] = bxf
-            x_old[f, i, 1] = byl
+        fx, fy, mz, lam, m_lat, inertia = _fluid_forces(x_old[f], xdot[f], L, cy, sy, ux, uy, om, inv_ds, rho_w, b)
+        fx, fy, mz, lam = _fin_forces(x_old[f], xdot[f], L, cy, sy, ux, uy, om, inv_ds, rho_w, b,
+                                      m_lat, inertia, fx, fy, mz, lam)
+        _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, ux, uy, om, cy, sy, cp, sp, dt)
+        cy, sy, cp, sp = _frame(yaw[f], pitch[f])  # the new pose
+        q[f, 0], q[f, 1], q[f, 2] = _velocity_solve(x_old[f], x_new[f], xdot[f], G[f, 0], G[f, 1], K[f],
+                                                    L, cy, sy, inv_ds, rho_w, b, dt)
+        _world_outputs(q[f], x_new[f], x_old[f], position[f], velocity[f], heading[f], backbone[f], cy, sy, cp, sp)

@@ -25,7 +25,7 @@ import numpy as np
 from . import body as bodymod
 from . import controllers as ctlmod
 from .commands import MODE_NAMES, Commands
-from .dynamics import advance
+from . import dynamics as dynmod
 from .envelopes import envelope
 from .errors import NonFiniteStateError, UnstableSettingError
 from .species import Body
@@ -81,7 +81,7 @@ class _SpeciesKernelData:
     denv: np.ndarray
     turn_w: np.ndarray
     rs_w: np.ndarray
-    hydro: np.ndarray
+    dynamics: dynmod.BodyConstants
     flex: float
 
 
@@ -101,7 +101,7 @@ def _kernel_data(body: Body) -> _SpeciesKernelData:
         denv=denv,
         turn_w=joints(body.turn.weights, "C"),
         rs_w=joints(body.rapid_start.weights, body.rapid_start.shape),
-        hydro=np.array([body.hydro.fin, body.hydro.skin_friction, body.hydro.cross_flow]),
+        dynamics=dynmod.body_constants(body, t),
         flex=np.radians(body.flexibility),
     )
 
@@ -223,10 +223,7 @@ class Group:
         with tm("kinematics"):
             bodymod.shapes(self.theta, self.length, t.mass, t.rest, self.shape_new)
         with tm("propulsion+integration"):  # one fused kernel: one pass over memory
-            advance(self.shape, self.shape_new, self.shape_rate, self.momentum, self.spin, self.q, self.yaw, self.pitch,
-                    self.position, self.velocity, self.heading, self.backbone, self.length,
-                    self.sim.water_density, self.body.density, t.mass, t.added, t.depth, t.wet,
-                    t.fin_seg, t.fin_frac, t.fin_area, t.fin_planar, k.hydro, dt)
+            dynmod.advance(dynmod.MotionState.of(self), k.dynamics, self.sim.water_density, dt)
 
     def check_finite(self, time: float) -> None:
         # one reduction per step: a NaN or inf anywhere makes the sum non-finite

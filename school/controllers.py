@@ -19,6 +19,9 @@ columns below, so it is checkpointed and permuted as a whole.
 
 from __future__ import annotations
 
+from collections import namedtuple
+from operator import attrgetter
+
 import numpy as np
 from numba import njit, prange
 
@@ -37,39 +40,111 @@ NPAR = 25
 
 EVENT_NONE, EVENT_TURN, EVENT_RAPID = -1, 0, 1
 
+# STAGE codes of a turn and of a rapid start
+TURN_BEND, TURN_HOLD, TURN_STRAIGHTEN, TURN_SETTLE = 1, 2, 3, 4
+RS_BEND, RS_RETURN, RS_RECOVER = 1, 2, 3
+
 MAX_STROKES = 6
 TURN_FULL = np.pi / 2  # heading error that calls for a full-strength bend
+MIN_TIME_SHARE = 0.3  # bend share below which bend and straighten times stop shrinking (of the full bend)
+# Turn stage 2, hold: the bend is let go once the heading is reached, or when the
+# turn has stalled (after TURN_STALL_AFTER bend times, the yaw rate would close
+# less than TURN_STALL_SHARE of the heading error in one straightening time), or
+# after TURN_HOLD_MAX bend times whatever the heading. Bend times: bend_time·L s.
+TURN_STALL_AFTER = 8.0
+TURN_STALL_SHARE = 0.2
+TURN_HOLD_MAX = 40.0
+HOLD_FOREVER = 1e9  # s, a ramp that only a condition ends
+# Turn stage 4, settle: the heading is judged by its mean over the second of
+# SETTLE_BEATS tail beats (at least 1/SETTLE_MIN_FREQ s each).
+SETTLE_BEATS = 2.0
+SETTLE_MIN_FREQ = 1.0  # Hz
+# Rapid start stage 2, the return stroke (docs/physics.md): the tail sweeps
+# back by return_stroke times the C bend over stage2_time·L s with no travelling
+# wave (RS_RETURN_WAVE, a share of the wave). At its end the burst starts at full
+# weight (RS_BURST, a share of burst_frequency and burst_amplitude, decaying over
+# burst_time) and at full tail amplitude at once (RS_AMP, a share of the gait's),
+# and stage 3 ramps over stage1_time·L s to a straight body (RS_RECOVER_BEND,
+# a share of the bend) and the whole wave (RS_RECOVER_WAVE).
+RS_RETURN_WAVE = 0.0
+RS_BURST = 1.0
+RS_AMP = 1.0
+RS_RECOVER_BEND = 0.0
+RS_RECOVER_WAVE = 1.0
+# Tail beat: the speed integral winds only within SPEED_I_BAND BL/s of the target;
+# the wave's amplitude ramps in above BEAT_ON Hz and out below it.
+SPEED_I_BAND = 0.25
+BEAT_ON = 0.05
+MIN_BURST_TIME = 1e-9  # s, keeps a zero burst_time a step change
+
+
+class ControlState(namedtuple("ControlState", "ctl theta yaw pitch q length amplitude_scale alive event_kind event_value")):
+    """The arrays of a swimming group that :func:`control` reads and writes (N fish, n segments).
+
+    ctl (N, NCTL) controller state; theta (N, n) rad, output; yaw (N,) rad;
+    pitch (N,) rad, advanced toward the climb command; q (N, 3) planar
+    velocities (U_x, U_y m/s, Ω rad/s); length (N,) m; amplitude_scale (N,)
+    each fish's tail-amplitude factor (gait variation); alive (N,) bool;
+    event_kind (N,) int8 and event_value (N,) outputs (a manoeuvre started this
+    step). Field names are those of :class:`school.simulation.Group`.
+    """
+
+    __slots__ = ()
+
+    @classmethod
+    def of(cls, group) -> "ControlState":
+        """The group's arrays themselves (no copy), by name."""
+        return cls._make(attrgetter(*cls._fields)(group))
+
+
+class CommandArrays(namedtuple("CommandArrays", "mode speed frequency turn escape climb strength bias")):
+    """The arrays (N,) of a :class:`school.commands.Commands`, as numba reads them; same names and units."""
+
+    __slots__ = ()
+
+    @classmethod
+    def of(cls, commands) -> "CommandArrays":
+        """The command arrays themselves (no copy), by name."""
+        return cls._make(attrgetter(*cls._fields)(commands))
+
+
+class ControlConstants(namedtuple("ControlConstants", "params env denv s_mid turn_w rs_w flex")):
+    """Per-species constants of :func:`control`, packed once per species.
+
+    params (NPAR,): :func:`species_parameters`, indexed by the P_* names.
+    env, denv, s_mid (n,): wave envelope A(s), its slope dA/ds and the segment
+    midpoints s (in L). turn_w, rs_w (n,): joint shares of the turn and
+    rapid-start bends (entry i is the joint ahead of segment i; entry 0
+    unused, the rest sum to 1). flex: float, the flexibility limit (rad)
+    between adjacent segments, applied to every shape.
+    """
+
+    __slots__ = ()
+
+
+# Where each parameter comes from: the Body's own fields, then its parts.
+_PARAMETER_SOURCES = {
+    "": ((P_AMP, "amplitude"), (P_LAMBDA, "wavelength")),
+    "gait": ((P_FMAX, "max_frequency"), (P_FRATE, "frequency_rate"), (P_ATIME, "amplitude_time"), (P_SLIP, "slip"),
+             (P_SGAIN, "speed_gain"), (P_SPGAIN, "speed_p_gain"), (P_MAXBIAS, "max_bias")),
+    "turn": ((P_TBEND, "bend"), (P_TBT, "bend_time"), (P_TST, "straighten_time"), (P_TTOL, "tolerance"),
+             (P_TWAVE, "wave"), (P_TRECOIL, "recoil")),
+    "rapid_start": ((P_RBEND, "bend"), (P_RS1, "stage1_time"), (P_RS2, "stage2_time"), (P_RRET, "return_stroke"),
+                    (P_RBURST, "burst_frequency"), (P_RBT, "burst_time"), (P_RBAMP, "burst_amplitude")),
+    "climb": ((P_MAXPITCH, "max_pitch"), (P_PRATE, "pitch_rate")),
+}
+_DEGREES = (P_TBEND, P_TTOL, P_RBEND, P_MAXPITCH, P_PRATE)  # given in degrees (/s), kept in radians (/s)
 
 
 def species_parameters(body) -> np.ndarray:
-    """Pack a :class:`school.species.Body` into the controller's parameter vector."""
-    g, t, r, c = body.gait, body.turn, body.rapid_start, body.climb
+    """Pack a :class:`school.species.Body` into the controller's parameter vector (NPAR,)."""
     p = np.zeros(NPAR)
-    p[P_AMP] = body.amplitude
-    p[P_LAMBDA] = body.wavelength
-    p[P_FMAX] = g.max_frequency
-    p[P_FRATE] = g.frequency_rate
-    p[P_ATIME] = g.amplitude_time
-    p[P_SLIP] = g.slip
-    p[P_SGAIN] = g.speed_gain
-    p[P_SPGAIN] = g.speed_p_gain
-    p[P_MAXBIAS] = g.max_bias
-    p[P_TBEND] = np.radians(t.bend)
-    p[P_TBT] = t.bend_time
-    p[P_TST] = t.straighten_time
-    p[P_TTOL] = np.radians(t.tolerance)
-    p[P_TWAVE] = t.wave
-    p[P_TRECOIL] = t.recoil
-    p[P_RBEND] = np.radians(r.bend)
-    p[P_RMIN] = r.min_bend / r.bend
-    p[P_RS1] = r.stage1_time
-    p[P_RS2] = r.stage2_time
-    p[P_RRET] = r.return_stroke
-    p[P_RBURST] = r.burst_frequency
-    p[P_RBT] = r.burst_time
-    p[P_RBAMP] = r.burst_amplitude
-    p[P_MAXPITCH] = np.radians(c.max_pitch)
-    p[P_PRATE] = np.radians(c.pitch_rate)
+    for part, fields in _PARAMETER_SOURCES.items():
+        source = getattr(body, part) if part else body
+        for i, name in fields:
+            value = getattr(source, name)
+            p[i] = np.radians(value) if i in _DEGREES else value
+    p[P_RMIN] = body.rapid_start.min_bend / body.rapid_start.bend  # the least bend, a share of the full one
     return p
 
 
@@ -104,196 +179,239 @@ def _start_stroke(c, err, strength, p, length):
     mag = strength * min(1.0, max(0.25, abs(err) / TURN_FULL))
     side = 1.0 if err >= 0.0 else -1.0
     c[SIDE] = side
-    c[STAGE] = 1.0
+    c[STAGE] = TURN_BEND
     c[STROKES] += 1.0
-    _ramp(c, p[P_TBT] * length * max(mag, 0.3), side * mag, p[P_TWAVE])
+    _ramp(c, p[P_TBT] * length * max(mag, MIN_TIME_SHARE), side * mag, p[P_TWAVE])
+
+
+@njit(cache=True, inline="always")
+def _requests(c, req, yaw, turn, escape, strength, p, L):
+    """Act on one fish's request ``req`` (its command mode; STEADY when dead); returns the
+    event it starts, (kind, value): EVENT_RAPID and the escape yaw, EVENT_TURN and the
+    turn angle, or EVENT_NONE and 0."""
+    mode = int(c[MODE])
+    if req == RAPID_START and mode != RAPID_START:
+        err = _wrap(escape - yaw)
+        side = 1.0 if err >= 0.0 else -1.0
+        # The heading change of a C-start grows faster than its bend: a bend
+        # of min share turns little, the full bend turns about 180°.
+        mag = strength * (p[P_RMIN] + (1.0 - p[P_RMIN]) * min(abs(err) / np.pi, 1.0))
+        # A turn in progress hands its bend over: it fades out during stage 1.
+        c[FADE0] = c[BEND] if mode == TURN else 0.0
+        c[BEND] = 0.0
+        c[MODE] = RAPID_START
+        c[STAGE] = RS_BEND
+        c[TARGET] = escape
+        c[SIDE] = side
+        c[STROKES] = 0.0
+        _ramp(c, p[P_RS1] * L, side * mag, 0.0)
+        return EVENT_RAPID, escape
+    if req == TURN and mode == STEADY:
+        c[MODE] = TURN
+        c[TARGET] = yaw + turn
+        c[STROKES] = 0.0
+        c[YAW0] = yaw
+        _start_stroke(c, turn, strength, p, L)
+        return EVENT_TURN, turn
+    if req == TURN and mode == TURN:
+        c[TARGET] = yaw + turn
+    return EVENT_NONE, 0.0
+
+
+@njit(cache=True, inline="always")
+def _blend(c, dt):
+    """Advance the running ramp of bend and wave shares by dt s; True once it has ended."""
+    c[T] += dt
+    x = _smooth(c[T] / c[T_END])
+    c[BEND] = c[B0] + (c[B1] - c[B0]) * x
+    c[WAVE] = c[W0] + (c[W1] - c[W0]) * x
+    return c[T] >= c[T_END]
+
+
+@njit(cache=True, inline="always")
+def _turn_stages(c, done, yaw, strength, p, L, dt):
+    """Stages of a turn: 1 bend, 2 hold, 3 straighten, 4 settle for one beat, then
+    another stroke or steady swimming. ``done``: the stage's ramp has ended."""
+    stage = int(c[STAGE])
+    err = _wrap(c[TARGET] - yaw)
+    if stage == TURN_BEND and done:
+        c[STAGE] = TURN_HOLD  # hold the bend until the heading is nearly reached
+        _ramp(c, HOLD_FOREVER, c[BEND], c[WAVE])
+        c[YAW0] = yaw
+    elif stage == TURN_HOLD:
+        # Straightening gives back part of the bend's heading (recoil), so
+        # hold the bend until the heading is past the target by that much.
+        rate = (yaw - c[YAW0]) / dt
+        c[YAW0] = yaw
+        t_st = p[P_TST] * L * max(abs(c[BEND]), MIN_TIME_SHARE)
+        reached = err * c[SIDE] <= -p[P_TRECOIL] * abs(c[BEND]) * p[P_TBEND]
+        stalled = c[T] > TURN_STALL_AFTER * p[P_TBT] * L and abs(rate) * t_st < TURN_STALL_SHARE * abs(err)
+        if reached or stalled or c[T] > TURN_HOLD_MAX * p[P_TBT] * L:
+            c[STAGE] = TURN_STRAIGHTEN
+            _ramp(c, t_st, 0.0, 1.0)
+    elif stage == TURN_STRAIGHTEN and done:
+        # Judge the heading by its mean over one tail beat (the beat swings
+        # the yaw by several degrees), after one beat to let the recoil pass.
+        c[STAGE] = TURN_SETTLE
+        c[YAW_SUM] = 0.0
+        c[YAW_N] = 0.0
+        _ramp(c, SETTLE_BEATS / max(c[FREQ], SETTLE_MIN_FREQ), 0.0, 1.0)
+    elif stage == TURN_SETTLE:
+        if c[T] >= 0.5 * c[T_END]:
+            c[YAW_SUM] += yaw
+            c[YAW_N] += 1.0
+        if done:
+            err = _wrap(c[TARGET] - c[YAW_SUM] / c[YAW_N])
+            if abs(err) > p[P_TTOL] and c[STROKES] < MAX_STROKES:
+                _start_stroke(c, err, strength, p, L)
+            else:
+                c[MODE] = STEADY
+                c[STAGE] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _rapid_start_stages(c, done, yaw, p, L):
+    """Stages of a rapid start: 1 bend into the C, 2 return stroke, 3 recover into the
+    burst, then a turn to finish the escape heading, or steady swimming."""
+    if not done:
+        return
+    stage = int(c[STAGE])
+    if stage == RS_BEND:
+        c[STAGE] = RS_RETURN
+        c[FADE0] = 0.0
+        _ramp(c, p[P_RS2] * L, -c[BEND] * p[P_RRET], RS_RETURN_WAVE)
+    elif stage == RS_RETURN:
+        c[STAGE] = RS_RECOVER
+        c[BURST] = RS_BURST
+        c[FREQ] = p[P_RBURST]
+        c[AMP] = RS_AMP
+        _ramp(c, p[P_RS1] * L, RS_RECOVER_BEND, RS_RECOVER_WAVE)
+    elif stage == RS_RECOVER:
+        err = _wrap(c[TARGET] - yaw)
+        if abs(err) > p[P_TTOL]:
+            # Finish the escape heading by feedback.
+            c[MODE] = TURN
+            c[STROKES] = 0.0
+            c[YAW0] = yaw
+            _start_stroke(c, err, 1.0, p, L)
+        else:
+            c[MODE] = STEADY
+            c[STAGE] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _tail_beat(c, alive, speed, frequency, yaw, ux, uy, p, L, dt):
+    """Tail-beat frequency (speed controller, or the commanded ``frequency`` Hz when ``speed``
+    m/s is NaN), the wave's phase and its amplitude weight, of one fish."""
+    if not alive:
+        f_target = 0.0
+        c[SPEED_I] = 0.0
+    elif np.isnan(speed):
+        f_target = frequency
+    else:
+        # PI on the speed error in BL/s, fed forward by the expected slip
+        surge = np.cos(yaw) * ux + np.sin(yaw) * uy
+        err_u = (speed - surge) / L
+        f_ff = speed / (p[P_SLIP] * p[P_LAMBDA] * L)
+        f_target = f_ff + p[P_SPGAIN] * err_u + c[SPEED_I]
+        # integrate only near the target and inside the limits, so the slow
+        # rise from rest does not wind the integral up
+        if abs(err_u) < SPEED_I_BAND and (0.0 < f_target < p[P_FMAX] or f_target * err_u < 0.0):
+            c[SPEED_I] += p[P_SGAIN] * err_u * dt
+    if c[BURST] > 0.0:
+        f_target = max(f_target, p[P_RBURST] * c[BURST])
+        c[BURST] = max(0.0, c[BURST] - dt / max(p[P_RBT], MIN_BURST_TIME))
+    f_target = min(max(f_target, 0.0), p[P_FMAX])
+    step = p[P_FRATE] * dt
+    c[FREQ] += min(max(f_target - c[FREQ], -step), step)
+    c[PHASE] = (c[PHASE] + 2.0 * np.pi * c[FREQ] * dt) % (2.0 * np.pi)
+    a_target = 1.0 if f_target > BEAT_ON else 0.0
+    c[AMP] += (a_target - c[AMP]) * min(1.0, dt / p[P_ATIME])
+
+
+@njit(cache=True, inline="always")
+def _curvature_bias(c, steady, bias, p, dt):
+    """Curvature bias toward the command ``bias`` (1/L) while ``steady``, else toward 0,
+    rate-limited to max_bias per half second."""
+    b_target = 0.0
+    if steady:
+        b_target = min(max(bias, -p[P_MAXBIAS]), p[P_MAXBIAS])
+    db = p[P_MAXBIAS] * dt * 2.0
+    c[BIAS] += min(max(b_target - c[BIAS], -db), db)
+
+
+@njit(cache=True, inline="always")
+def _pitch(pitch, climb, alive, p, dt):
+    """The new pitch (rad): toward the climb command (rad) within max_pitch, at pitch_rate."""
+    target = min(max(climb, -p[P_MAXPITCH]), p[P_MAXPITCH]) if alive else 0.0
+    dp = p[P_PRATE] * dt
+    return pitch + min(max(target - pitch, -dp), dp)
+
+
+@njit(cache=True, inline="always")
+def _angles(theta, c, mode, amp_scale, k, k_wave):
+    """One fish's angles theta (n,) rad: the wave plus the bend accumulated joint by joint,
+    plus the curvature bias, within the flexibility limit. k: :class:`ControlConstants`."""
+    p = k.params
+    n = theta.shape[0]
+    a = c[AMP] * c[WAVE] * p[P_AMP] * amp_scale * (1.0 + (p[P_RBAMP] - 1.0) * c[BURST])
+    turn_share = c[BEND]
+    rs_share = 0.0
+    if mode == RAPID_START:
+        rs_share = c[BEND]
+        turn_share = 0.0
+        if int(c[STAGE]) == RS_BEND:
+            turn_share = c[FADE0] * (1.0 - _smooth(c[T] / c[T_END]))
+    # sin/cos of the wave's argument k·s_i − φ, advanced segment to segment
+    # by the angle-addition rule (the midpoints are evenly spaced)
+    arg0 = k_wave * k.s_mid[0] - c[PHASE]
+    sn = np.sin(arg0)
+    cs = np.cos(arg0)
+    step_s = np.sin(k_wave / n)
+    step_c = np.cos(k_wave / n)
+    acc = 0.0
+    for i in range(n):
+        if i > 0:
+            acc += p[P_TBEND] * turn_share * k.turn_w[i] + p[P_RBEND] * rs_share * k.rs_w[i]
+            sn, cs = sn * step_c + cs * step_s, cs * step_c - sn * step_s
+        slope = a * (k.denv[i] * sn + k.env[i] * k_wave * cs)
+        theta[i] = np.arctan(slope) + acc + c[BIAS] * k.s_mid[i]
+    clamp_joints(theta, k.flex)
 
 
 @njit(cache=True, parallel=True)
-def control(ctl, theta, yaw, pitch, q, length, amp_scale, alive,
-            c_mode, c_speed, c_freq, c_turn, c_escape, c_climb, c_strength, c_bias,
-            p, env, denv, s_mid, turn_w, rs_w, flex, dt, event_kind, event_value):
-    """Advance every fish's controller by dt and write its new angles.
+def control(s, cmd, k, dt):
+    """Advance every fish's controller by dt s and write its new angles.
 
-    ctl (N, NCTL); theta (N, n) rad, output; yaw, pitch (N,) rad (pitch is
-    advanced here toward the climb command); q (N,3) planar velocities (U_x, U_y, Ω); length (N,) m;
-    amp_scale (N,) each fish's tail-amplitude factor (gait variation);
-    alive (N,) bool; c_* the command arrays (N,); p (NPAR,) species
-    parameters; env, denv, s_mid (n,) wave envelope, its slope and segment
-    midpoints; turn_w, rs_w (n,) joint shares of the turn and rapid-start
-    bends (entry i is the joint ahead of segment i; entry 0 unused, the rest
-    sum to 1); flex the flexibility limit (rad), applied to every shape here;
-    event_kind (N,) int8 and event_value (N,) outputs.
+    s : :class:`ControlState`, advanced in place.  cmd : :class:`CommandArrays`,
+    this step's commands.  k : :class:`ControlConstants` of the species.
     """
-    n_fish, n = theta.shape
+    # The loop's arrays leave the tuples first, one statement each: inside a prange,
+    # writes through a namedtuple field, or through names unpacked from one tuple,
+    # are silently lost (numba issues 7135, 10338).
+    ctl = s.ctl
+    theta = s.theta
+    yaw = s.yaw
+    pitch = s.pitch
+    alive = s.alive
+    event_kind = s.event_kind
+    event_value = s.event_value
+    p = k.params
     k_wave = 2.0 * np.pi / p[P_LAMBDA]
-    for f in prange(n_fish):
+    for f in prange(theta.shape[0]):
         c = ctl[f]
-        L = length[f]
-        event_kind[f] = EVENT_NONE
-        event_value[f] = 0.0
+        L = s.length[f]
+        req = cmd.mode[f] if alive[f] else STEADY
+        event_kind[f], event_value[f] = _requests(c, req, yaw[f], cmd.turn[f], cmd.escape[f], cmd.strength[f], p, L)
         mode = int(c[MODE])
-        req = c_mode[f] if alive[f] else STEADY
-
-        # --- requests
-        if req == RAPID_START and mode != RAPID_START:
-            err = _wrap(c_escape[f] - yaw[f])
-            side = 1.0 if err >= 0.0 else -1.0
-            # The heading change of a C-start grows faster than its bend: a bend
-            # of min share turns little, the full bend turns about 180°.
-            mag = c_strength[f] * (p[P_RMIN] + (1.0 - p[P_RMIN]) * min(abs(err) / np.pi, 1.0))
-            # A turn in progress hands its bend over: it fades out during stage 1.
-            c[FADE0] = c[BEND] if mode == TURN else 0.0
-            c[BEND] = 0.0
-            c[MODE] = RAPID_START
-            c[STAGE] = 1.0
-            c[TARGET] = c_escape[f]
-            c[SIDE] = side
-            c[STROKES] = 0.0
-            _ramp(c, p[P_RS1] * L, side * mag, 0.0)
-            mode = RAPID_START
-            event_kind[f] = EVENT_RAPID
-            event_value[f] = c_escape[f]
-        elif req == TURN and mode == STEADY:
-            c[MODE] = TURN
-            c[TARGET] = yaw[f] + c_turn[f]
-            c[STROKES] = 0.0
-            c[YAW0] = yaw[f]
-            _start_stroke(c, c_turn[f], c_strength[f], p, L)
-            mode = TURN
-            event_kind[f] = EVENT_TURN
-            event_value[f] = c_turn[f]
-        elif req == TURN and mode == TURN:
-            c[TARGET] = yaw[f] + c_turn[f]
-
-        # --- manoeuvre stages
         if mode != STEADY:
-            c[T] += dt
-            x = _smooth(c[T] / c[T_END])
-            c[BEND] = c[B0] + (c[B1] - c[B0]) * x
-            c[WAVE] = c[W0] + (c[W1] - c[W0]) * x
-            done = c[T] >= c[T_END]
-            stage = int(c[STAGE])
+            done = _blend(c, dt)
             if mode == TURN:
-                # Stages: 1 bend, 2 hold, 3 straighten, 4 settle for one beat.
-                err = _wrap(c[TARGET] - yaw[f])
-                if stage == 1 and done:
-                    c[STAGE] = 2.0  # hold the bend until the heading is nearly reached
-                    _ramp(c, 1e9, c[BEND], c[WAVE])
-                    c[YAW0] = yaw[f]
-                elif stage == 2:
-                    # Straightening gives back part of the bend's heading (recoil), so
-                    # hold the bend until the heading is past the target by that much.
-                    rate = (yaw[f] - c[YAW0]) / dt
-                    c[YAW0] = yaw[f]
-                    t_st = p[P_TST] * L * max(abs(c[BEND]), 0.3)
-                    reached = err * c[SIDE] <= -p[P_TRECOIL] * abs(c[BEND]) * p[P_TBEND]
-                    stalled = c[T] > 8.0 * p[P_TBT] * L and abs(rate) * t_st < 0.2 * abs(err)
-                    if reached or stalled or c[T] > 40.0 * p[P_TBT] * L:
-                        c[STAGE] = 3.0
-                        _ramp(c, t_st, 0.0, 1.0)
-                elif stage == 3 and done:
-                    # Judge the heading by its mean over one tail beat (the beat swings
-                    # the yaw by several degrees), after one beat to let the recoil pass.
-                    c[STAGE] = 4.0
-                    c[YAW_SUM] = 0.0
-                    c[YAW_N] = 0.0
-                    _ramp(c, 2.0 / max(c[FREQ], 1.0), 0.0, 1.0)
-                elif stage == 4:
-                    if c[T] >= 0.5 * c[T_END]:
-                        c[YAW_SUM] += yaw[f]
-                        c[YAW_N] += 1.0
-                    if done:
-                        err = _wrap(c[TARGET] - c[YAW_SUM] / c[YAW_N])
-                        if abs(err) > p[P_TTOL] and c[STROKES] < MAX_STROKES:
-                            _start_stroke(c, err, c_strength[f], p, L)
-                        else:
-                            c[MODE] = STEADY
-                            c[STAGE] = 0.0
-            else:  # rapid start: 1 bend into the C, 2 return stroke, 3 recover into the burst
-                if done and stage == 1:
-                    c[STAGE] = 2.0
-                    c[FADE0] = 0.0
-                    _ramp(c, p[P_RS2] * L, -c[BEND] * p[P_RRET], 0.0)
-                elif done and stage == 2:
-                    c[STAGE] = 3.0
-                    c[BURST] = 1.0
-                    c[FREQ] = p[P_RBURST]
-                    c[AMP] = 1.0
-                    _ramp(c, p[P_RS1] * L, 0.0, 1.0)
-                elif done and stage == 3:
-                    err = _wrap(c[TARGET] - yaw[f])
-                    if abs(err) > p[P_TTOL]:
-                        # Finish the escape heading by feedback.
-                        c[MODE] = TURN
-                        c[STROKES] = 0.0
-                        c[YAW0] = yaw[f]
-                        _start_stroke(c, err, 1.0, p, L)
-                    else:
-                        c[MODE] = STEADY
-                        c[STAGE] = 0.0
-
+                _turn_stages(c, done, yaw[f], cmd.strength[f], p, L, dt)
+            else:
+                _rapid_start_stages(c, done, yaw[f], p, L)
         mode = int(c[MODE])  # a manoeuvre may have handed over to another this step
-
-        # --- tail-beat frequency: speed controller or direct
-        if not alive[f]:
-            f_target = 0.0
-            c[SPEED_I] = 0.0
-        elif np.isnan(c_speed[f]):
-            f_target = c_freq[f]
-        else:
-            # PI on the speed error in BL/s, fed forward by the expected slip
-            surge = np.cos(yaw[f]) * q[f, 0] + np.sin(yaw[f]) * q[f, 1]
-            err_u = (c_speed[f] - surge) / L
-            f_ff = c_speed[f] / (p[P_SLIP] * p[P_LAMBDA] * L)
-            f_target = f_ff + p[P_SPGAIN] * err_u + c[SPEED_I]
-            # integrate only near the target and inside the limits, so the slow
-            # rise from rest does not wind the integral up
-            if abs(err_u) < 0.25 and (0.0 < f_target < p[P_FMAX] or f_target * err_u < 0.0):
-                c[SPEED_I] += p[P_SGAIN] * err_u * dt
-        if c[BURST] > 0.0:
-            f_target = max(f_target, p[P_RBURST] * c[BURST])
-            c[BURST] = max(0.0, c[BURST] - dt / max(p[P_RBT], 1e-9))
-        f_target = min(max(f_target, 0.0), p[P_FMAX])
-        step = p[P_FRATE] * dt
-        c[FREQ] += min(max(f_target - c[FREQ], -step), step)
-        c[PHASE] = (c[PHASE] + 2.0 * np.pi * c[FREQ] * dt) % (2.0 * np.pi)
-        a_target = 1.0 if f_target > 0.05 else 0.0
-        c[AMP] += (a_target - c[AMP]) * min(1.0, dt / p[P_ATIME])
-
-        # --- curvature bias, rate-limited to one max_bias per second
-        b_target = 0.0
-        if alive[f] and mode == STEADY:
-            b_target = min(max(c_bias[f], -p[P_MAXBIAS]), p[P_MAXBIAS])
-        db = p[P_MAXBIAS] * dt * 2.0
-        c[BIAS] += min(max(b_target - c[BIAS], -db), db)
-
-        # --- pitch toward the climb command, within limits
-        climb = min(max(c_climb[f], -p[P_MAXPITCH]), p[P_MAXPITCH]) if alive[f] else 0.0
-        dp = p[P_PRATE] * dt
-        pitch[f] += min(max(climb - pitch[f], -dp), dp)
-
-        # --- angles: the wave plus the bend accumulated joint by joint
-        a = c[AMP] * c[WAVE] * p[P_AMP] * amp_scale[f] * (1.0 + (p[P_RBAMP] - 1.0) * c[BURST])
-        turn_share = c[BEND]
-        rs_share = 0.0
-        if mode == RAPID_START:
-            rs_share = c[BEND]
-            turn_share = 0.0
-            if int(c[STAGE]) == 1:
-                turn_share = c[FADE0] * (1.0 - _smooth(c[T] / c[T_END]))
-        # sin/cos of the wave's argument k·s_i − φ, advanced segment to segment
-        # by the angle-addition rule (the midpoints are evenly spaced)
-        arg0 = k_wave * s_mid[0] - c[PHASE]
-        sn = np.sin(arg0)
-        cs = np.cos(arg0)
-        step_s = np.sin(k_wave / n)
-        step_c = np.cos(k_wave / n)
-        acc = 0.0
-        for i in range(n):
-            if i > 0:
-                acc += p[P_TBEND] * turn_share * turn_w[i] + p[P_RBEND] * rs_share * rs_w[i]
-                sn, cs = sn * step_c + cs * step_s, cs * step_c - sn * step_s
-            slope = a * (denv[i] * sn + env[i] * k_wave * cs)
-            theta[f, i] = np.arctan(slope) + acc + c[BIAS] * s_mid[i]
-        clamp_joints(theta[f], flex)
+        _tail_beat(c, alive[f], cmd.speed[f], cmd.frequency[f], yaw[f], s.q[f, 0], s.q[f, 1], p, L, dt)
+        _curvature_bias(c, alive[f] and mode == STEADY, cmd.bias[f], p, dt)
+        pitch[f] = _pitch(pitch[f], cmd.climb[f], alive[f], p, dt)
+        _angles(theta[f], c, mode, s.amplitude_scale[f], k, k_wave)

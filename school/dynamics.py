@@ -37,6 +37,7 @@ and l = (−sin ψ, cos ψ, 0).
 
 from __future__ import annotations
 
+from collections import namedtuple
 from operator import attrgetter
 from typing import NamedTuple
 
@@ -79,7 +80,8 @@ def body_constants(body, tables) -> BodyConstants:
     )
 
 
-class MotionState(NamedTuple):
+class MotionState(namedtuple("MotionState", "shape shape_new shape_rate momentum spin q yaw pitch position velocity "
+                                           "heading backbone length")):
     """The arrays of a swimming group that :func:`advance` reads and writes (N fish, n segments).
 
     shape, shape_new (N, n+1, 2) m: body-frame control points at t and t+dt
@@ -91,31 +93,17 @@ class MotionState(NamedTuple):
     length (N,) m.  Field names are those of :class:`school.simulation.Group`.
     """
 
-    shape: np.ndarray
-    shape_new: np.ndarray
-    shape_rate: np.ndarray
-    momentum: np.ndarray
-    spin: np.ndarray
-    q: np.ndarray
-    yaw: np.ndarray
-    pitch: np.ndarray
-    position: np.ndarray
-    velocity: np.ndarray
-    heading: np.ndarray
-    backbone: np.ndarray
-    length: np.ndarray
+    __slots__ = ()
 
     @classmethod
     def of(cls, group) -> "MotionState":
         """The group's arrays themselves (no copy), by name."""
-        return cls._make(_MOTION_FIELDS(group))
-
-
-_MOTION_FIELDS = attrgetter(*MotionState._fields)
+        return cls._make(attrgetter(*cls._fields)(group))
 
 
 @njit(cache=True, inline="always")
 def _frame(yaw, pitch):
+    """Cosine and sine of yaw and of pitch (rad)."""
     cy = np.cos(yaw)
     sy = np.sin(yaw)
     cp = np.cos(pitch)
@@ -352,11 +340,22 @@ def advance(s, b, rho_w, dt):
     s : :class:`MotionState`, advanced in place.  b : :class:`BodyConstants`
     of the species.  rho_w : float, water density kg/m³.  dt : float, s.
     """
-    # Arrays that the loop writes leave the tuple first: inside a prange, writes
-    # through a namedtuple field are lost (numba issue 7135).
-    x_old, x_new, xdot, G, K, q = s.shape, s.shape_new, s.shape_rate, s.momentum, s.spin, s.q
-    yaw, pitch, position, length = s.yaw, s.pitch, s.position, s.length
-    velocity, heading, backbone = s.velocity, s.heading, s.backbone
+    # The loop's arrays leave the tuples first, one statement each: inside a prange,
+    # writes through a namedtuple field, or through names unpacked from one tuple,
+    # are silently lost (numba issues 7135, 10338).
+    x_old = s.shape
+    x_new = s.shape_new
+    xdot = s.shape_rate
+    G = s.momentum
+    K = s.spin
+    q = s.q
+    yaw = s.yaw
+    pitch = s.pitch
+    position = s.position
+    length = s.length
+    velocity = s.velocity
+    heading = s.heading
+    backbone = s.backbone
     n = x_old.shape[1] - 1
     for f in prange(x_old.shape[0]):
         L = length[f]

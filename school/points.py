@@ -31,113 +31,171 @@ records the events of point agents and swimmers alike.
 
 from __future__ import annotations
 
-from typing import Optional
+from collections import namedtuple
+from typing import NamedTuple, Optional
 
 import numpy as np
 from numba import njit, prange
 
 from .commands import RAPID_START, STEADY, TURN, Commands
-from .controllers import EVENT_NONE, EVENT_RAPID, EVENT_TURN
+from .controllers import EVENT_NONE, EVENT_RAPID, EVENT_TURN, CommandArrays
 from .errors import NonFiniteStateError
 
 __all__ = ["PointGroup"]
 
 
+class PointState(namedtuple("PointState", "position velocity heading speed alive mode esc_timer esc_target turn_target "
+                                         "event_kind event_value length cruise_speed")):
+    """The arrays of a :class:`PointGroup` that :func:`_step` reads and writes, shapes (N,) or (N, 3).
+
+    position (N, 3) m; velocity (N, 3) m/s; heading (N, 3) unit; speed (N,)
+    m/s; alive (N,) bool; mode (N,) int8, output; esc_timer (N,) s left of a
+    rapid start; esc_target (N,) rad, its yaw; turn_target (N,) rad, the
+    latched yaw of a turn (NaN: none); event_kind (N,) int8 and event_value
+    (N,) outputs; length (N,) m; cruise_speed (N,) m/s, the species speed.
+    """
+
+    __slots__ = ()
+
+
+class PointConstants(NamedTuple):
+    """Per-species constants of :func:`_step` (rad, rad/s, s; see :class:`PointGroup`)."""
+
+    turn_rate: float
+    escape_turn_rate: float
+    burst: float
+    burst_time: float
+    speed_time: float
+    max_pitch: float
+    turn_event_angle: float
+
+
+@njit(cache=True, inline="always")
+def _requests(i, yaw, esc_timer, esc_target, speed, turn_target, cmd, base, k):
+    """Latch agent i's rapid start or turn request; returns the event it starts (kind, value)."""
+    m = cmd.mode[i]
+    if m == RAPID_START and esc_timer[i] <= 0.0:
+        esc_timer[i] = k.burst_time
+        esc_target[i] = cmd.escape[i]
+        speed[i] = k.burst * base
+        turn_target[i] = np.nan
+        return EVENT_RAPID, cmd.escape[i]
+    if m == TURN and esc_timer[i] <= 0.0:
+        started = np.isnan(turn_target[i]) and abs(cmd.turn[i]) >= k.turn_event_angle
+        turn_target[i] = yaw + cmd.turn[i]
+        if started:
+            return EVENT_TURN, cmd.turn[i]
+    return EVENT_NONE, 0.0
+
+
+@njit(cache=True, inline="always")
+def _target(i, yaw, escaping, esc_timer, esc_target, speed, turn_target, cmd, base, length, k, dt):
+    """Agent i's target yaw and pitch (rad), turning rate (rad/s) and speed (m/s); counts
+    down a running rapid start."""
+    if escaping:
+        esc_timer[i] -= dt
+        return esc_target[i], 0.0, k.escape_turn_rate, k.burst * base
+    vt = cmd.speed[i] if np.isfinite(cmd.speed[i]) else base
+    tp = min(max(cmd.climb[i], -k.max_pitch), k.max_pitch)
+    if not np.isnan(turn_target[i]):
+        ty = turn_target[i]
+    else:
+        dy = cmd.bias[i] * speed[i] / length * dt
+        ty = yaw + min(max(dy, -k.turn_rate * dt), k.turn_rate * dt)
+    return ty, tp, k.turn_rate, vt
+
+
+@njit(cache=True, inline="always")
+def _great_circle_turn(hx, hy, hz, ty, tp, lim):
+    """Turn the unit heading (hx, hy, hz) toward yaw ty, pitch tp (rad) by at most lim rad
+    along a great circle; returns the new unit heading and the angle that was left (rad)."""
+    cp = np.cos(tp)
+    tx = cp * np.cos(ty)
+    tyv = cp * np.sin(ty)
+    tz = np.sin(tp)
+    c = min(max(hx * tx + hy * tyv + hz * tz, -1.0), 1.0)
+    ang = np.arccos(c)
+    if ang <= lim:
+        nx, ny, nz = tx, tyv, tz
+    else:
+        px = tx - c * hx
+        py = tyv - c * hy
+        pz = tz - c * hz
+        pn = np.sqrt(px * px + py * py + pz * pz)
+        if pn < 1e-12:  # exactly behind: turn left
+            px, py, pz = -hy, hx, 0.0
+            pn = np.sqrt(px * px + py * py)
+            if pn < 1e-12:
+                px, py, pz, pn = 1.0, 0.0, 0.0, 1.0
+        ca = np.cos(lim)
+        sa = np.sin(lim)
+        nx = ca * hx + sa * px / pn
+        ny = ca * hy + sa * py / pn
+        nz = ca * hz + sa * pz / pn
+    nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+    return nx / nn, ny / nn, nz / nn, ang
+
+
+@njit(cache=True, inline="always")
+def _move(position, velocity, heading, speed, nx, ny, nz, dt):
+    """Set one agent's heading (3,) and velocity (3,) from its speed (m/s) and new unit
+    heading, and advance its position (3,) m by dt s."""
+    heading[0] = nx
+    heading[1] = ny
+    heading[2] = nz
+    velocity[0] = speed * nx
+    velocity[1] = speed * ny
+    velocity[2] = speed * nz
+    position[0] += velocity[0] * dt
+    position[1] += velocity[1] * dt
+    position[2] += velocity[2] * dt
+
+
 @njit(cache=True, parallel=True)
-def _step(pos, vel, heading, speed, alive, mode_out, esc_timer, esc_target, turn_target,
-          c_mode, c_speed, c_turn, c_escape, c_climb, c_bias,
-          length, base, rate, esc_rate, burst, burst_time, speed_time, max_pitch, turn_event, dt, event_kind,
-          event_value):
+def _step(s, cmd, k, dt):
+    """Advance every agent by dt s. s: :class:`PointState`, in place; cmd:
+    :class:`school.controllers.CommandArrays`; k: :class:`PointConstants`."""
+    # The loop's arrays leave the tuples first, one statement each: inside a prange,
+    # writes through a namedtuple field, or through names unpacked from one tuple,
+    # are silently lost (numba issues 7135, 10338).
+    pos = s.position
+    vel = s.velocity
+    heading = s.heading
+    speed = s.speed
+    mode = s.mode
+    esc_timer = s.esc_timer
+    esc_target = s.esc_target
+    turn_target = s.turn_target
+    event_kind = s.event_kind
+    event_value = s.event_value
     for i in prange(pos.shape[0]):
         event_kind[i] = EVENT_NONE
         event_value[i] = 0.0
-        if not alive[i]:
+        if not s.alive[i]:
             speed[i] = 0.0
             vel[i, 0] = 0.0
             vel[i, 1] = 0.0
             vel[i, 2] = 0.0
-            mode_out[i] = STEADY
+            mode[i] = STEADY
             continue
-        hx = heading[i, 0]
-        hy = heading[i, 1]
-        hz = heading[i, 2]
-        yaw = np.arctan2(hy, hx)
-        m = c_mode[i]
-        if m == RAPID_START and esc_timer[i] <= 0.0:
-            esc_timer[i] = burst_time
-            esc_target[i] = c_escape[i]
-            speed[i] = burst * base[i]
-            turn_target[i] = np.nan
-            event_kind[i] = EVENT_RAPID
-            event_value[i] = c_escape[i]
-        elif m == TURN and esc_timer[i] <= 0.0:
-            if np.isnan(turn_target[i]) and abs(c_turn[i]) >= turn_event:
-                event_kind[i] = EVENT_TURN
-                event_value[i] = c_turn[i]
-            turn_target[i] = yaw + c_turn[i]
+        base = s.cruise_speed[i]
+        yaw = np.arctan2(heading[i, 1], heading[i, 0])
+        event_kind[i], event_value[i] = _requests(i, yaw, esc_timer, esc_target, speed, turn_target, cmd, base, k)
         escaping = esc_timer[i] > 0.0
-        r = rate
-        if escaping:
-            ty = esc_target[i]
-            tp = 0.0
-            r = esc_rate
-            vt = burst * base[i]
-            esc_timer[i] -= dt
-        else:
-            vt = c_speed[i] if np.isfinite(c_speed[i]) else base[i]
-            tp = min(max(c_climb[i], -max_pitch), max_pitch)
-            if not np.isnan(turn_target[i]):
-                ty = turn_target[i]
-            else:
-                dy = c_bias[i] * speed[i] / length[i] * dt
-                ty = yaw + min(max(dy, -rate * dt), rate * dt)
-        # target direction, then a great-circle turn of at most r·dt
-        cp = np.cos(tp)
-        tx = cp * np.cos(ty)
-        tyv = cp * np.sin(ty)
-        tz = np.sin(tp)
-        c = min(max(hx * tx + hy * tyv + hz * tz, -1.0), 1.0)
-        ang = np.arccos(c)
+        ty, tp, r, vt = _target(i, yaw, escaping, esc_timer, esc_target, speed, turn_target, cmd, base,
+                                s.length[i], k, dt)
         lim = r * dt
-        if ang <= lim:
-            nx, ny, nz = tx, tyv, tz
-        else:
-            px = tx - c * hx
-            py = tyv - c * hy
-            pz = tz - c * hz
-            pn = np.sqrt(px * px + py * py + pz * pz)
-            if pn < 1e-12:  # exactly behind: turn left
-                px, py, pz = -hy, hx, 0.0
-                pn = np.sqrt(px * px + py * py)
-                if pn < 1e-12:
-                    px, py, pz, pn = 1.0, 0.0, 0.0, 1.0
-            ca = np.cos(lim)
-            sa = np.sin(lim)
-            nx = ca * hx + sa * px / pn
-            ny = ca * hy + sa * py / pn
-            nz = ca * hz + sa * pz / pn
-        nn = np.sqrt(nx * nx + ny * ny + nz * nz)
-        nx /= nn
-        ny /= nn
-        nz /= nn
+        nx, ny, nz, ang = _great_circle_turn(heading[i, 0], heading[i, 1], heading[i, 2], ty, tp, lim)
         if not escaping:
-            speed[i] += (vt - speed[i]) * min(1.0, dt / speed_time)
-        heading[i, 0] = nx
-        heading[i, 1] = ny
-        heading[i, 2] = nz
-        vel[i, 0] = speed[i] * nx
-        vel[i, 1] = speed[i] * ny
-        vel[i, 2] = speed[i] * nz
-        pos[i, 0] += vel[i, 0] * dt
-        pos[i, 1] += vel[i, 1] * dt
-        pos[i, 2] += vel[i, 2] * dt
+            speed[i] += (vt - speed[i]) * min(1.0, dt / k.speed_time)
+        _move(pos[i], vel[i], heading[i], speed[i], nx, ny, nz, dt)
         if escaping:
-            mode_out[i] = RAPID_START
+            mode[i] = RAPID_START
         elif not np.isnan(turn_target[i]) and ang > lim:
-            mode_out[i] = TURN
+            mode[i] = TURN
         else:
             turn_target[i] = np.nan  # reached (or never turning): steady from here
-            mode_out[i] = STEADY
+            mode[i] = STEADY
 
 
 @njit(cache=True, parallel=True)
@@ -238,15 +296,19 @@ class PointGroup:
 
     def step(self, dt: float) -> None:
         """Advance every agent by ``dt`` s following its commands."""
-        c = self.commands
-        _step(self.position, self.velocity, self.heading, self.speed, self.alive, self.mode,
-              self._esc_timer, self._esc_target, self._turn_target,
-              np.asarray(c.mode, np.int8), np.asarray(c.speed, float), np.asarray(c.turn, float),
-              np.asarray(c.escape, float), np.asarray(c.climb, float), np.asarray(c.bias, float),
-              self.length, self.cruise_speed, self.turn_rate, self.escape_turn_rate, self.burst,
-              self.burst_time, self.speed_time, self.max_pitch, self.turn_event_angle, float(dt), self.event_kind,
-              self.event_value)
+        _step(self._kernel_state(), CommandArrays.of(self.commands), self._kernel_constants(), float(dt))
         self._derive()
+
+    def _kernel_state(self) -> PointState:
+        return PointState(position=self.position, velocity=self.velocity, heading=self.heading, speed=self.speed,
+                          alive=self.alive, mode=self.mode, esc_timer=self._esc_timer, esc_target=self._esc_target,
+                          turn_target=self._turn_target, event_kind=self.event_kind, event_value=self.event_value,
+                          length=self.length, cruise_speed=self.cruise_speed)
+
+    def _kernel_constants(self) -> PointConstants:
+        return PointConstants(turn_rate=self.turn_rate, escape_turn_rate=self.escape_turn_rate, burst=self.burst,
+                              burst_time=self.burst_time, speed_time=self.speed_time, max_pitch=self.max_pitch,
+                              turn_event_angle=self.turn_event_angle)
 
     def check_finite(self, time: float) -> None:
         """Raise :class:`NonFiniteStateError` if any agent's position or heading is NaN or infinite."""

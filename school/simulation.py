@@ -25,7 +25,7 @@ import numpy as np
 from . import body as bodymod
 from . import controllers as ctlmod
 from .commands import MODE_NAMES, Commands
-from . import dynamics as dynmod
+from .dynamics import BodyConstants, MotionState, advance, body_constants
 from .envelopes import envelope
 from .errors import NonFiniteStateError, UnstableSettingError
 from .species import Body
@@ -75,14 +75,12 @@ def max_dt(body: Body, length: float | None = None, water_density: float = 1000.
 
 @dataclass
 class _SpeciesKernelData:
+    """What the kernels read of one species, packed once: its tables and the constants of
+    the controllers and of the dynamics, each a named record."""
+
     tables: bodymod.BodyTables
-    params: np.ndarray
-    env: np.ndarray
-    denv: np.ndarray
-    turn_w: np.ndarray
-    rs_w: np.ndarray
-    dynamics: dynmod.BodyConstants
-    flex: float
+    control: ctlmod.ControlConstants
+    dynamics: BodyConstants
 
 
 def _kernel_data(body: Body) -> _SpeciesKernelData:
@@ -94,16 +92,16 @@ def _kernel_data(body: Body) -> _SpeciesKernelData:
         w = np.asarray(weights, float) if weights is not None else bodymod.bend_weights(n, default_shape)
         return np.concatenate([[0.0], w / w.sum()])
 
-    return _SpeciesKernelData(
-        tables=t,
+    control = ctlmod.ControlConstants(
         params=ctlmod.species_parameters(body),
         env=env,
         denv=denv,
+        s_mid=t.s_mid,
         turn_w=joints(body.turn.weights, "C"),
         rs_w=joints(body.rapid_start.weights, body.rapid_start.shape),
-        dynamics=dynmod.body_constants(body, t),
         flex=np.radians(body.flexibility),
     )
+    return _SpeciesKernelData(tables=t, control=control, dynamics=body_constants(body, t))
 
 
 class Group:
@@ -213,17 +211,13 @@ class Group:
             numba.set_num_threads(saved)
 
     def _step(self, dt: float) -> None:
-        k, t, c = self.k, self.k.tables, self.commands
-        tm = self.sim.timer
+        k, tm = self.k, self.sim.timer
         with tm("controllers"):
-            ctlmod.control(self.ctl, self.theta, self.yaw, self.pitch, self.q, self.length, self.amplitude_scale, self.alive,
-                           c.mode, c.speed, c.frequency, c.turn, c.escape, c.climb, c.strength, c.bias,
-                           k.params, k.env, k.denv, t.s_mid, k.turn_w, k.rs_w, k.flex, dt,
-                           self.event_kind, self.event_value)
+            ctlmod.control(ctlmod.ControlState.of(self), ctlmod.CommandArrays.of(self.commands), k.control, dt)
         with tm("kinematics"):
-            bodymod.shapes(self.theta, self.length, t.mass, t.rest, self.shape_new)
+            bodymod.shapes(self.theta, self.length, k.tables.mass, k.tables.rest, self.shape_new)
         with tm("propulsion+integration"):  # one fused kernel: one pass over memory
-            dynmod.advance(dynmod.MotionState.of(self), k.dynamics, self.sim.water_density, dt)
+            advance(MotionState.of(self), k.dynamics, self.sim.water_density, dt)
 
     def check_finite(self, time: float) -> None:
         # one reduction per step: a NaN or inf anywhere makes the sum non-finite

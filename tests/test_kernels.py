@@ -91,3 +91,65 @@ def test_parallel_kernels_equal_one_thread():
     """Parallel kernels (2 threads, a group above the one-thread threshold) give bit-identical
     states to one thread: fish are independent, so the split cannot change a result."""
     np.testing.assert_array_equal(_trajectory(1), _trajectory(2))
+
+
+def _manoeuvring_run(steps: int = 60):
+    """Swimmers (turns, a rapid start, climb, a dead fish) and point agents stepped together;
+    returns the simulation's state and the events of every step."""
+    from school.commands import RAPID_START, TURN
+    from school.points import PointGroup
+
+    sim = Simulation(dt=0.002)
+    g = sim.add_group("fish", Body(), 6, position=np.c_[np.arange(6.0) * 2, np.zeros((6, 2))],
+                      yaw=np.linspace(-2, 2, 6), speed=0.3, phase=np.linspace(0, 4, 6))
+    pg = PointGroup.scattered("pts", 50, np.random.default_rng(2), 3.0)
+    sim.groups.append(pg)
+    events = []
+    for i in range(steps):
+        for grp in (g, pg):
+            c = grp.commands
+            c.mode[:] = 0
+            c.speed[:] = np.linspace(0.2, 0.8, grp.n)
+            c.climb[:] = 0.3
+            c.turn[:] = np.linspace(-2.5, 2.5, grp.n)
+            c.escape[:] = np.linspace(3, -3, grp.n)
+            if i == 5:
+                c.mode[::2] = TURN
+            if i == 20:
+                c.mode[1::2] = RAPID_START
+        if i == 40:
+            g.alive[0] = pg.alive[0] = False
+        sim.step()
+        events.append(np.r_[g.event_kind, g.event_value, pg.event_kind, pg.event_value])
+    state = {**sim.state_dict(), "pts/mode": pg.mode.astype(float), "fish/backbone": g.backbone.copy()}
+    return state, np.array(events)
+
+
+def test_parallel_drivers_equal_their_plain_python_loops(monkeypatch):
+    """Each parallel driver (controllers, dynamics, point agents) gives the state its own Python
+    loop over the same compiled stages gives: a guard against writes that numba's parallel
+    loops drop (writes through a namedtuple field are lost, numba issues 7135 and 10338)."""
+    import school.controllers as ctl
+    import school.points as pts
+    import school.simulation as simmod
+
+    fast, fast_events = _manoeuvring_run()
+    monkeypatch.setattr(ctl, "control", ctl.control.py_func)
+    monkeypatch.setattr(simmod, "advance", simmod.advance.py_func)
+    monkeypatch.setattr(pts, "_step", pts._step.py_func)
+    plain, plain_events = _manoeuvring_run()
+    assert fast.keys() == plain.keys()
+    for k in fast:
+        np.testing.assert_allclose(fast[k], plain[k], rtol=1e-12, atol=1e-12, err_msg=k)
+    np.testing.assert_array_equal(fast_events, plain_events)
+    assert (fast_events[:, :6] >= 0).sum() >= 6 and (fast_events[:, 12:62] >= 0).any()  # manoeuvres did start
+
+
+def test_command_record_has_the_fields_of_commands():
+    """The controllers' numba view of the commands names every array of Commands, in order."""
+    from dataclasses import fields
+
+    from school.commands import Commands
+    from school.controllers import CommandArrays
+
+    assert CommandArrays._fields == tuple(f.name for f in fields(Commands))

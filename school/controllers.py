@@ -150,6 +150,7 @@ def species_parameters(body) -> np.ndarray:
 
 @njit(cache=True, inline="always")
 def _smooth(x):
+    """Smoothstep of x, clamped to [0, 1]."""
     if x <= 0.0:
         return 0.0
     if x >= 1.0:
@@ -159,6 +160,7 @@ def _smooth(x):
 
 @njit(cache=True, inline="always")
 def _wrap(a):
+    """Angle a (rad) wrapped to [−π, π)."""
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
@@ -349,11 +351,11 @@ def _pitch(pitch, climb, alive, p, dt):
 
 
 @njit(cache=True, inline="always")
-def _angles(theta, c, mode, amp_scale, k, k_wave):
-    """One fish's angles theta (n,) rad: the wave plus the bend accumulated joint by joint,
-    plus the curvature bias, within the flexibility limit. k: :class:`ControlConstants`."""
-    p = k.params
-    n = theta.shape[0]
+def _angles(theta, f, c, mode, amp_scale, p, env, denv, s_mid, turn_w, rs_w, flex, k_wave):
+    """Angles theta[f] (n,) rad of fish f: the wave plus the bend accumulated joint by joint,
+    plus the curvature bias, within the flexibility limit flex (rad). The tables and the
+    parameters p are those of :class:`ControlConstants`; k_wave = 2π/λ."""
+    n = theta.shape[1]
     a = c[AMP] * c[WAVE] * p[P_AMP] * amp_scale * (1.0 + (p[P_RBAMP] - 1.0) * c[BURST])
     turn_share = c[BEND]
     rs_share = 0.0
@@ -364,7 +366,7 @@ def _angles(theta, c, mode, amp_scale, k, k_wave):
             turn_share = c[FADE0] * (1.0 - _smooth(c[T] / c[T_END]))
     # sin/cos of the wave's argument k·s_i − φ, advanced segment to segment
     # by the angle-addition rule (the midpoints are evenly spaced)
-    arg0 = k_wave * k.s_mid[0] - c[PHASE]
+    arg0 = k_wave * s_mid[0] - c[PHASE]
     sn = np.sin(arg0)
     cs = np.cos(arg0)
     step_s = np.sin(k_wave / n)
@@ -372,11 +374,11 @@ def _angles(theta, c, mode, amp_scale, k, k_wave):
     acc = 0.0
     for i in range(n):
         if i > 0:
-            acc += p[P_TBEND] * turn_share * k.turn_w[i] + p[P_RBEND] * rs_share * k.rs_w[i]
+            acc += p[P_TBEND] * turn_share * turn_w[i] + p[P_RBEND] * rs_share * rs_w[i]
             sn, cs = sn * step_c + cs * step_s, cs * step_c - sn * step_s
-        slope = a * (k.denv[i] * sn + k.env[i] * k_wave * cs)
-        theta[i] = np.arctan(slope) + acc + c[BIAS] * k.s_mid[i]
-    clamp_joints(theta, k.flex)
+        slope = a * (denv[i] * sn + env[i] * k_wave * cs)
+        theta[f, i] = np.arctan(slope) + acc + c[BIAS] * s_mid[i]
+    clamp_joints(theta[f], flex)
 
 
 @njit(cache=True, parallel=True)
@@ -386,9 +388,9 @@ def control(s, cmd, k, dt):
     s : :class:`ControlState`, advanced in place.  cmd : :class:`CommandArrays`,
     this step's commands.  k : :class:`ControlConstants` of the species.
     """
-    # The loop's arrays leave the tuples first, one statement each: inside a prange,
+    # Every field leaves its record first, one statement each: inside a prange,
     # writes through a namedtuple field, or through names unpacked from one tuple,
-    # are silently lost (numba issues 7135, 10338).
+    # are silently lost (numba issues 7135, 10338), and reads are slower.
     ctl = s.ctl
     theta = s.theta
     yaw = s.yaw
@@ -396,22 +398,39 @@ def control(s, cmd, k, dt):
     alive = s.alive
     event_kind = s.event_kind
     event_value = s.event_value
+    length = s.length
+    q = s.q
+    amp_scale = s.amplitude_scale
+    c_mode = cmd.mode
+    c_speed = cmd.speed
+    c_freq = cmd.frequency
+    c_turn = cmd.turn
+    c_escape = cmd.escape
+    c_climb = cmd.climb
+    c_strength = cmd.strength
+    c_bias = cmd.bias
     p = k.params
+    env = k.env
+    denv = k.denv
+    s_mid = k.s_mid
+    turn_w = k.turn_w
+    rs_w = k.rs_w
+    flex = k.flex
     k_wave = 2.0 * np.pi / p[P_LAMBDA]
     for f in prange(theta.shape[0]):
         c = ctl[f]
-        L = s.length[f]
-        req = cmd.mode[f] if alive[f] else STEADY
-        event_kind[f], event_value[f] = _requests(c, req, yaw[f], cmd.turn[f], cmd.escape[f], cmd.strength[f], p, L)
+        L = length[f]
+        req = c_mode[f] if alive[f] else STEADY
+        event_kind[f], event_value[f] = _requests(c, req, yaw[f], c_turn[f], c_escape[f], c_strength[f], p, L)
         mode = int(c[MODE])
         if mode != STEADY:
             done = _blend(c, dt)
             if mode == TURN:
-                _turn_stages(c, done, yaw[f], cmd.strength[f], p, L, dt)
+                _turn_stages(c, done, yaw[f], c_strength[f], p, L, dt)
             else:
                 _rapid_start_stages(c, done, yaw[f], p, L)
         mode = int(c[MODE])  # a manoeuvre may have handed over to another this step
-        _tail_beat(c, alive[f], cmd.speed[f], cmd.frequency[f], yaw[f], s.q[f, 0], s.q[f, 1], p, L, dt)
-        _curvature_bias(c, alive[f] and mode == STEADY, cmd.bias[f], p, dt)
-        pitch[f] = _pitch(pitch[f], cmd.climb[f], alive[f], p, dt)
-        _angles(theta[f], c, mode, s.amplitude_scale[f], k, k_wave)
+        _tail_beat(c, alive[f], c_speed[f], c_freq[f], yaw[f], q[f, 0], q[f, 1], p, L, dt)
+        _curvature_bias(c, alive[f] and mode == STEADY, c_bias[f], p, dt)
+        pitch[f] = _pitch(pitch[f], c_climb[f], alive[f], p, dt)
+        _angles(theta, f, c, mode, amp_scale[f], p, env, denv, s_mid, turn_w, rs_w, flex, k_wave)

@@ -153,3 +153,12 @@ def test_command_record_has_the_fields_of_commands():
     from school.controllers import CommandArrays
 
     assert CommandArrays._fields == tuple(f.name for f in fields(Commands))
+
+
+def test_species_parameters_fill_every_slot_once():
+    """Every entry of the controllers' parameter vector is read from the Body exactly once."""
+    from school import controllers as ctl
+
+    slots = [i for fields in ctl._PARAMETER_SOURCES.values() for i, _ in fields] + [ctl.P_RMIN]
+    assert sorted(slots) == list(range(ctl.NPAR))
+    assert set(ctl._DEGREES) <= set(slots)

@@ -11,7 +11,7 @@ leaves out. The moment follows likewise.
 
 The reactive term holds the body's own acceleration, and sideways the added
 mass exceeds the body's mass, so it cannot be integrated explicitly. It is
-carried instead as momentum (design.md): the total momentum of body plus
+carried instead as momentum: the total momentum of body plus
 entrained fluid, G (linear) and K (angular about the centre of mass), moves
 only with the fin and drag impulses (and the Munk moment −U×G), and each step
 the velocities q = (U, Ω) are solved from

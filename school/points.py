@@ -16,8 +16,8 @@ and the recorder read from any group, and reads its :class:`Commands`:
 ``RAPID_START``
     unless one is running: turn toward the absolute yaw ``escape`` at the
     escape turning rate and burst to ``burst ×`` the species speed for
-    ``burst_time`` s (biology.md: flash expansion, 10–20 BL/s; peak turning
-    rate 434–1023 °/s).
+    ``burst_time`` s (flash expansion, 10–20 BL/s; peak turning rate
+    434–1023 °/s, Domenici et al., as in docs/physics.md).
 
 Every step the heading rotates along a great circle toward the target
 direction by at most ``rate·dt``, the speed relaxes toward its target over

@@ -15,10 +15,10 @@
 
 from __future__ import annotations
 
-from .distance import Distance, distances, neighbour_map, total
+from .distance import Distance, compare_runs, distances, neighbour_map, total
 from .frame import NAMES, classify, mean_speed, nnd, observe, polarization, recorders, rotation, spread
 from .measures import MEASURES, SCALARS, Measures, measure_arrays, measure_run
 
 __all__ = ["NAMES", "classify", "mean_speed", "nnd", "observe", "polarization", "recorders", "rotation", "spread",
-           "MEASURES", "SCALARS", "Measures", "measure_arrays", "measure_run", "Distance", "distances", "total",
+           "MEASURES", "SCALARS", "Measures", "measure_arrays", "measure_run", "Distance", "distances", "total", "compare_runs",
            "neighbour_map"]

@@ -87,4 +87,25 @@ def total(ds: list[Distance]) -> float:
     return float(sum(d.distance for d in ds if math.isfinite(d.distance)))
 
 
-__all__ = ["Distance", "distances", "total", "neighbour_map", "MAP_HALF", "MAP_BINS"]
+def compare_runs(a, b, species_a: str | None = None, species_b: str | None = None, t_from: float = 0.0,
+                 t_from_b: float = 0.0) -> tuple[Measures, Measures, list[Distance]]:
+    """Measure two run files alike and return (measures of ``a``, measures of ``b``, their
+    :func:`distances`).
+
+    Alike: in the space both have (2D when either is planar tracking data), and when one holds
+    animals tracked as points (headings along their velocities) the other's velocities and headings
+    are derived from its positions the same way. ``t_from`` and ``t_from_b`` (s) leave out each
+    run's frames before them (a model's transient).
+    """
+    from ..io import open_run
+    from .measures import heading_source, measure_run, space_dims
+
+    with open_run(a) as ra, open_run(b) as rb:
+        dims = min(space_dims(ra), space_dims(rb))
+        kin = "positions" if "velocity" in (heading_source(ra), heading_source(rb)) else "recorded"
+        ma = measure_run(ra, species_a, t_from, dims, kinematics=kin)
+        mb = measure_run(rb, species_b, t_from_b, dims, kinematics=kin)
+    return ma, mb, distances(ma, mb)
+
+
+__all__ = ["Distance", "distances", "total", "compare_runs", "neighbour_map", "MAP_HALF", "MAP_BINS"]

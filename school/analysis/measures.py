@@ -219,8 +219,16 @@ def space_dims(run) -> int:
     return int(run.f["parameters"].attrs.get("space_dimensions", 3)) if "parameters" in run.f else 3
 
 
+def heading_source(run) -> str:
+    """``velocity`` for tracks whose headings are their velocities' directions (animals tracked as
+    points), else ``recorded`` (a simulation's bodies, or keypoint headings)."""
+    if "parameters" not in run.f:
+        return "recorded"
+    return "velocity" if run.f["parameters"].attrs.get("heading_source", "") == "velocity" else "recorded"
+
+
 def measure_run(run, species: str | None = None, t_from: float = 0.0, dims: int | None = None,
-                k: int = K_NEIGHBOURS) -> Measures:
+                k: int = K_NEIGHBOURS, kinematics: str = "recorded") -> Measures:
     """The measures of one species of a run file, from its frames at t >= ``t_from``.
 
     Parameters
@@ -235,6 +243,10 @@ def measure_run(run, species: str | None = None, t_from: float = 0.0, dims: int 
         Default: the file's own (:func:`space_dims`).
     k : int
         Neighbours per focal fish.
+    kinematics : {'recorded', 'positions'}
+        ``positions``: velocities and headings derived from the frames' positions as the tracks
+        importer derives them (:mod:`school.tracks.convert`), to measure a model the way a tracker
+        sees it; else the recorded ones.
 
     Returns
     -------
@@ -242,6 +254,8 @@ def measure_run(run, species: str | None = None, t_from: float = 0.0, dims: int 
     """
     from ..io.reader import Run, open_run
 
+    if kinematics not in ("recorded", "positions"):
+        raise ValueError(f"kinematics {kinematics!r} (allowed: recorded, positions)")
     own = not isinstance(run, Run)
     r = open_run(run) if own else run
     try:
@@ -250,6 +264,13 @@ def measure_run(run, species: str | None = None, t_from: float = 0.0, dims: int 
         t = np.asarray(r.times, np.float64)
         first = int(np.searchsorted(t, t_from - 1e-9))
         acc = _Accumulator(sp.length, _dims(dims or space_dims(r)), k)
+        if kinematics == "positions":   # differences span frames: the whole stretch at once
+            from ..tracks.convert import heading_from_velocity, velocity
+
+            p = _flat(np.asarray(sp.position[first:], np.float64), acc.dims)
+            v = velocity(t[first:], p)
+            acc.add(t[first:], p, v, heading_from_velocity(v), sp.alive[first:])
+            return acc.result(f"{Path(r.path).name} ({name})")
         for a in range(first, r.n_frames, BLOCK):
             b = min(r.n_frames, a + BLOCK)
             acc.add(t[a:b], sp.position[a:b], sp.velocity[a:b], sp.heading[a:b], sp.alive[a:b])
@@ -260,4 +281,4 @@ def measure_run(run, species: str | None = None, t_from: float = 0.0, dims: int 
 
 
 __all__ = ["Measures", "MEASURES", "SCALARS", "K_NEIGHBOURS", "measure_arrays", "measure_run", "default_species",
-           "space_dims"]
+           "space_dims", "heading_source"]

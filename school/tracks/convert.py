@@ -72,6 +72,17 @@ def velocity(t: np.ndarray, p: np.ndarray) -> np.ndarray:
     return v
 
 
+def along(v: np.ndarray) -> np.ndarray:
+    """Unit vectors (T, N, 3) along velocities (T, N, 3); NaN where the animal stands or is unknown."""
+    moving = np.linalg.norm(v, axis=2) > 0
+    return np.where(moving[..., None], unit(np.nan_to_num(v).reshape(-1, 3)).reshape(v.shape), np.nan)
+
+
+def heading_from_velocity(v: np.ndarray) -> np.ndarray:
+    """Headings (T, N, 3) of animals tracked as points: along the velocity, held while they stand."""
+    return _hold(along(v))
+
+
 def _hold(u: np.ndarray) -> np.ndarray:
     """Rows of u (T, N, D) that are NaN take the animal's last known one (unknown before its first)."""
     ok = np.isfinite(u).all(axis=2)
@@ -118,10 +129,7 @@ def to_frames(tr: Tracks, given_length: float | None = None) -> Frames:
         n = np.linalg.norm(axis, axis=2)
         with np.errstate(invalid="ignore"):
             head = np.where((n > 0)[..., None], axis / np.where(n > 0, n, 1.0)[..., None], np.nan)
-    moving = np.linalg.norm(v, axis=2) > 0
-    from_v = np.where(moving[..., None], unit(np.nan_to_num(v).reshape(-1, 3)).reshape(v.shape), np.nan)
-    head = np.where(np.isfinite(head).all(axis=2)[..., None], head, from_v)
-    head = _hold(head)
+    head = _hold(np.where(np.isfinite(head).all(axis=2)[..., None], head, along(v)))
     tracked = np.isfinite(p).all(axis=2)
     head[~tracked] = np.nan
     alive = tracked & np.isfinite(v).all(axis=2) & np.isfinite(head).all(axis=2)
@@ -147,4 +155,4 @@ def _parked(x: np.ndarray, alive: np.ndarray) -> np.ndarray:
     return np.nan_to_num(out, nan=0.0).reshape(x.shape)
 
 
-__all__ = ["Frames", "to_frames", "velocity", "body_length", "STRAIGHT_POINTS"]
+__all__ = ["Frames", "to_frames", "velocity", "heading_from_velocity", "body_length", "STRAIGHT_POINTS"]

@@ -6,7 +6,8 @@ observables of :func:`school.analysis.frame.recorders`, so ``school info``, ``pl
 animals; lengths are in body lengths, so the file's "m" is BL. When the recorder has closed, the
 file is marked as tracked data in ``/parameters``: ``tracked`` (true), ``tracks_format``,
 ``tracks_source``, ``source_unit``, ``source_body_length`` (one BL in that unit),
-``space_dimensions`` (2 or 3), and the unit attributes name BL.
+``space_dimensions`` (2 or 3), ``heading_source`` (``keypoints`` or ``velocity``), and the unit
+attributes name BL.
 """
 
 from __future__ import annotations
@@ -91,6 +92,7 @@ def mark(path: Path, tr: Tracks, body_length: float) -> None:
         p["source_unit"] = tr.unit
         p["source_body_length"] = np.float64(body_length)
         p["space_dimensions"] = np.int32(tr.dims)
+        p["heading_source"] = "keypoints" if tr.keypoints is not None else "velocity"
         p["individuals"] = np.array(list(tr.individuals), dtype=h5py.string_dtype())
         for sp in f["particles"].values():
             for el, unit in BL_UNITS.items():

@@ -1,0 +1,127 @@
+"""Two runs' measures side by side: overlaid histograms, both neighbour density maps, and a report
+(PNG, PDF, SVG, or HTML with the figure and the table of distances)."""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.distance import MAP_BINS, MAP_HALF, Distance, neighbour_map, total
+from ..analysis.measures import MEASURES, Measures
+from ..errors import SchoolError
+from . import style
+
+REPORT_EXT = style.EXTENSIONS + (".html",)
+HIST_BINS = 40
+
+
+def _hist(ax, name: str, a: Measures, b: Measures, d: Distance) -> None:
+    xa, xb = a.samples[name], b.samples[name]
+    both = np.concatenate([xa, xb])
+    if both.size == 0:
+        ax.text(0.5, 0.5, "no samples", transform=ax.transAxes, ha="center", va="center", color="0.4")
+    else:
+        lo, hi = np.percentile(both, [0.5, 99.5]) if name != "neighbour_bearing" else (-180.0, 180.0)
+        if name in ("polarization", "rotation"):
+            lo, hi = 0.0, 1.0
+        if hi <= lo:
+            lo, hi = lo - 0.5, hi + 0.5
+        bins = np.linspace(lo, hi, HIST_BINS + 1)
+        for x, c, lab in ((xa, style.MODEL_COLOR, a.label), (xb, style.DATA_COLOR, b.label)):
+            if x.size:
+                ax.hist(np.clip(x, lo, hi), bins=bins, density=True, histtype="step", color=c, lw=1.1, label=lab)
+    unit = MEASURES[name][0]
+    ax.set_xlabel(MEASURES[name][1] + (f" ({unit})" if unit else ""))
+    ax.set_ylabel("density")
+    ks = f"D = {d.distance:.3f}" if math.isfinite(d.distance) else "D = –"
+    w = f", W = {d.wasserstein:.3g}{(' ' + unit) if unit else ''}" if math.isfinite(d.wasserstein) else ""
+    ax.set_title(ks + w)
+
+
+def _map(ax, fig, xy: np.ndarray, label: str, vmax: float) -> None:
+    m = neighbour_map(xy) / (2 * MAP_HALF / MAP_BINS) ** 2       # share per BL²
+    img = ax.imshow(m.T, origin="lower", extent=(-MAP_HALF, MAP_HALF, -MAP_HALF, MAP_HALF), cmap="magma",
+                    vmin=0.0, vmax=vmax, interpolation="nearest")
+    ax.plot([0], [0], marker=(3, 0, -90), color="#7fd1ff", ms=7)   # the focal fish, heading +x
+    ax.set_xlabel("ahead (BL)")
+    ax.set_ylabel("left (BL)")
+    ax.set_title(f"neighbours of {label}", fontsize=7)
+    fig.colorbar(img, ax=ax, shrink=0.85, label="share per BL²")
+
+
+def figure(a: Measures, b: Measures, ds: list[Distance]):
+    """The comparison figure of model ``a`` and data ``b``."""
+    by = {d.name: d for d in ds}
+    names = list(MEASURES)
+    with style.paper():
+        fig = style.figure(style.WIDTH, 9.0)
+        axes = fig.subplots(4, 3).ravel()
+        for ax, n in zip(axes, names):
+            _hist(ax, n, a, b, by[n])
+        axes[0].legend(loc="upper left", fontsize=6)
+        both = [neighbour_map(x) for x in (a.neighbour_xy, b.neighbour_xy) if len(x)]
+        vmax = max((float(m.max()) for m in both), default=1.0) / (2 * MAP_HALF / MAP_BINS) ** 2 or 1.0
+        _map(axes[8], fig, a.neighbour_xy, a.label, vmax)
+        _map(axes[9], fig, b.neighbour_xy, b.label, vmax)
+        axes[10].axis("off")
+        axes[11].axis("off")
+        lines = [f"neighbour map: TV = {by['neighbour_map'].distance:.3f}"]
+        sp = by["speed_polarization"]
+        lines.append(f"speed–polarization r: {sp.a:.3f} vs {sp.b:.3f}")
+        lines.append(f"summed distance: {total(ds):.3f}")
+        axes[10].text(0.0, 0.9, "\n".join(lines), transform=axes[10].transAxes, va="top", fontsize=7.5)
+        return fig
+
+
+def table(ds: list[Distance]) -> list[tuple[str, str, str, str, str]]:
+    """Rows (measure, distance, Wasserstein, unit, medians or r) of the report."""
+    out = []
+    for d in ds:
+        def f(v, fmt=".4g"):
+            return format(v, fmt) if math.isfinite(v) else "–"
+        out.append((d.name, f(d.distance, ".4f"), f(d.wasserstein), d.unit, f"{f(d.a)} / {f(d.b)}"))
+    return out
+
+
+def write_report(a: Measures, b: Measures, ds: list[Distance], out) -> Path:
+    """The figure (``.png``/``.pdf``/``.svg``), or an HTML page with it and the table (``.html``)."""
+    p = Path(str(out))
+    ext = p.suffix.lower()
+    if ext not in REPORT_EXT:
+        raise SchoolError(f"-o {out}: unknown report type {ext or '(no extension)'!r} (allowed: {', '.join(REPORT_EXT)})")
+    fig = figure(a, b, ds)
+    if ext != ".html":
+        return style.save(fig, p)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=style.DPI, metadata={"Software": None})
+    img = base64.b64encode(buf.getvalue()).decode("ascii")
+    rows = "\n".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in table(ds))
+    page = f"""<!doctype html>
+<html><head><meta charset="utf-8"><title>school compare</title>
+<style>body{{font-family:sans-serif;max-width:1100px;margin:2em auto}}td,th{{padding:2px 10px;text-align:right}}
+td:first-child,th:first-child{{text-align:left}}table{{border-collapse:collapse}}tr:nth-child(even){{background:#f3f3f3}}
+</style></head><body>
+<h1>{html.escape(a.label)} vs {html.escape(b.label)}</h1>
+<p>{a.frames} vs {b.frames} frames, compared in {min(a.dims, b.dims)}D. Distance: Kolmogorov–Smirnov D for
+distributions, total variation for the neighbour map, |Δr|/2 for the correlation (each 0…1);
+Wasserstein in the measure's unit. Summed distance <b>{total(ds):.4f}</b>.</p>
+<table><tr><th>measure</th><th>distance</th><th>Wasserstein</th><th>unit</th><th>median (or r): model / data</th></tr>
+{rows}
+</table>
+<p><img alt="histograms and neighbour maps" style="width:100%" src="data:image/png;base64,{img}"></p>
+</body></html>
+"""
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(page, encoding="utf-8")
+    except OSError as exc:
+        raise SchoolError(f"-o {out}: cannot write ({exc.strerror or exc})") from None
+    return p
+
+
+__all__ = ["figure", "write_report", "table", "REPORT_EXT"]

@@ -1,12 +1,15 @@
-"""Export a run file: a USD stage for animation pipelines, or tidy tables for analysis.
+"""Export a run file: a USD stage for animation pipelines, tidy tables for analysis, or pose
+tracks for the animal-behaviour tools (``movement``, DeepLabCut, SLEAP).
 
 >>> from school.export import export
 >>> export("runs/school.h5", "shot.usdc")                                   # doctest: +SKIP
 >>> export("runs/school.h5", "crowd.usd", as_="instancer", frames="0:300")  # doctest: +SKIP
 >>> export("runs/school.h5", "tracks.csv")        # and tracks.events.csv   # doctest: +SKIP
+>>> export("runs/school.h5", "poses.dlc.h5")      # movement.io.load_dataset reads it  # doctest: +SKIP
 
-The output's extension chooses the format: ``.usd``, ``.usda``, ``.usdc`` (USD) or ``.csv``,
-``.parquet`` (tables; Parquet needs pyarrow). Only the run file is read. See ``docs/export.md``.
+The output's extension chooses the format: ``.usd``, ``.usda``, ``.usdc`` (USD), ``.csv``,
+``.parquet`` (tables; Parquet needs pyarrow) or ``.dlc.h5``, ``.dlc.csv``, ``.analysis.h5``
+(poses, :mod:`.poses`; needs movement). Only the run file is read. See ``docs/export.md``.
 """
 
 from __future__ import annotations
@@ -23,9 +26,9 @@ from .usd import REPRESENTATIONS
 
 @dataclass
 class ExportResult:
-    """What :func:`export` wrote: ``kind`` (usd|csv|parquet), ``path``, ``frames`` (run frame range),
-    ``fps`` (run frame rate), ``seconds`` (wall time), ``rows`` (track rows, tables only) and ``files``
-    (every file written, the events table included)."""
+    """What :func:`export` wrote: ``kind`` (usd|csv|parquet|poses), ``path``, ``frames`` (run frame
+    range), ``fps`` (run frame rate), ``seconds`` (wall time), ``rows`` (track rows of tables; individuals
+    of poses) and ``files`` (every file written, the events table included)."""
 
     kind: str
     path: Path
@@ -46,7 +49,8 @@ def export(run_path, out_path, as_: str | None = None, per_fish: bool = False, f
         A run file written by ``school run``.
     out_path : str or Path
         ``.usd`` / ``.usda`` / ``.usdc``: a USD stage; ``.csv`` / ``.parquet``: a tracks table, with
-        the events table beside it (``TRACKS.events.csv``).
+        the events table beside it (``TRACKS.events.csv``); ``.dlc.h5`` / ``.dlc.csv`` /
+        ``.analysis.h5``: pose tracks (:mod:`school.export.poses`).
     as_ : {'mesh', 'curves', 'instancer'}, optional
         USD representation of the fish (default mesh). Not for tables.
     per_fish : bool
@@ -74,8 +78,13 @@ def export(run_path, out_path, as_: str | None = None, per_fish: bool = False, f
             raise SchoolError(f"{out}: --as {rep!r} (allowed: {', '.join(REPRESENTATIONS)})")
     else:
         if as_ is not None or per_fish:
-            raise SchoolError(f"{out}: --as and --per-fish choose a USD representation; a {kind} table has none "
+            what = "pose file" if kind == "poses" else f"{kind} table"
+            raise SchoolError(f"{out}: --as and --per-fish choose a USD representation; a {what} has none "
                               f"(allowed: an output ending in .usd, .usda or .usdc, or neither option)")
+        if kind == "poses":
+            from ..tracks.pose import movement_io
+
+            movement_io()      # fail before reading the run
         if kind == "parquet":
             from .tables import _pyarrow
 
@@ -89,6 +98,11 @@ def export(run_path, out_path, as_: str | None = None, per_fish: bool = False, f
 
             with atomic(out) as tmp:
                 write_usd(src, tmp, rep, per_fish, progress, label=out.name)
+        elif kind == "poses":
+            from .poses import pose_format, write_poses
+
+            with atomic(out) as tmp:
+                rows = write_poses(src, tmp, pose_format(out.name))
         else:
             from .tables import write_csv, write_parquet
 

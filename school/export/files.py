@@ -12,14 +12,17 @@ from ..errors import SchoolError
 
 USD_EXT = (".usd", ".usda", ".usdc")
 TABLE_EXT = (".csv", ".parquet")
-ALLOWED = ", ".join(USD_EXT + TABLE_EXT)
+POSE_EXT = (".dlc.h5", ".dlc.csv", ".analysis.h5")   # school.export.poses.POSE_FORMATS
+ALLOWED = ", ".join(USD_EXT + TABLE_EXT + POSE_EXT)
 
 _serial = itertools.count()
 
 
 def output_kind(out) -> str:
-    """``'usd'``, ``'csv'`` or ``'parquet'`` from the extension of OUT."""
+    """``'usd'``, ``'csv'``, ``'parquet'`` or ``'poses'`` from the extension of OUT."""
     p = Path(str(out))
+    if any(p.name.lower().endswith(e) for e in POSE_EXT):
+        return "poses"
     ext = p.suffix.lower()
     if ext in USD_EXT:
         return "usd"
@@ -56,4 +59,4 @@ def atomic(out):
             tmp.unlink()
 
 
-__all__ = ["output_kind", "events_path", "atomic", "USD_EXT", "TABLE_EXT", "ALLOWED"]
+__all__ = ["output_kind", "events_path", "atomic", "USD_EXT", "TABLE_EXT", "POSE_EXT", "ALLOWED"]

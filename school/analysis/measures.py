@@ -40,8 +40,8 @@ BLOCK = 256          # frames read from a run file at once
 
 # name: (unit, axis label)
 MEASURES = {
-    "polarization": ("", "polarization O_p"),
-    "rotation": ("", "rotation O_r"),
+    "polarization": ("", "polarization $O_p$"),
+    "rotation": ("", "rotation $O_r$"),
     "nnd": ("BL", "nearest-neighbour distance"),
     "speed": ("BL/s", "speed"),
     "turning_rate": ("deg/s", "turning rate"),
@@ -171,7 +171,8 @@ class _Accumulator:
 def _correlation(a: np.ndarray, b: np.ndarray) -> float:
     """Pearson's r of the finite pairs; NaN with fewer than 3 or without variation."""
     m = np.isfinite(a) & np.isfinite(b)
-    if m.sum() < 3 or np.std(a[m]) == 0 or np.std(b[m]) == 0:
+    flat = lambda x: np.ptp(x) <= 1e-9 * max(1.0, float(np.abs(x).max()))  # noqa: E731 - rounding is no variation
+    if m.sum() < 3 or flat(a[m]) or flat(b[m]):
         return float("nan")
     return float(np.corrcoef(a[m], b[m])[0, 1])
 

@@ -26,6 +26,7 @@ def _hist(ax, name: str, a: Measures, b: Measures, d: Distance) -> None:
     if both.size == 0:
         ax.text(0.5, 0.5, "no samples", transform=ax.transAxes, ha="center", va="center", color="0.4")
     else:
+        # the central 99 % of both: a few outliers do not squeeze the rest into one bin
         lo, hi = np.percentile(both, [0.5, 99.5]) if name != "neighbour_bearing" else (-180.0, 180.0)
         if name in ("polarization", "rotation"):
             lo, hi = 0.0, 1.0
@@ -34,7 +35,7 @@ def _hist(ax, name: str, a: Measures, b: Measures, d: Distance) -> None:
         bins = np.linspace(lo, hi, HIST_BINS + 1)
         for x, c, lab in ((xa, style.MODEL_COLOR, a.label), (xb, style.DATA_COLOR, b.label)):
             if x.size:
-                ax.hist(np.clip(x, lo, hi), bins=bins, density=True, histtype="step", color=c, lw=1.1, label=lab)
+                ax.hist(x, bins=bins, density=True, histtype="step", color=c, lw=1.1, label=lab)
     unit = MEASURES[name][0]
     ax.set_xlabel(MEASURES[name][1] + (f" ({unit})" if unit else ""))
     ax.set_ylabel("density")
@@ -50,7 +51,7 @@ def _map(ax, fig, xy: np.ndarray, label: str, vmax: float) -> None:
     ax.plot([0], [0], marker=(3, 0, -90), color="#7fd1ff", ms=7)   # the focal fish, heading +x
     ax.set_xlabel("ahead (BL)")
     ax.set_ylabel("left (BL)")
-    ax.set_title(f"neighbours of {label}", fontsize=7)
+    ax.set_title(label, fontsize=7)
     fig.colorbar(img, ax=ax, shrink=0.85, label="share per BL²")
 
 
@@ -66,8 +67,8 @@ def figure(a: Measures, b: Measures, ds: list[Distance]):
         axes[0].legend(loc="upper left", fontsize=6)
         both = [neighbour_map(x) for x in (a.neighbour_xy, b.neighbour_xy) if len(x)]
         vmax = max((float(m.max()) for m in both), default=1.0) / (2 * MAP_HALF / MAP_BINS) ** 2 or 1.0
-        _map(axes[8], fig, a.neighbour_xy, a.label, vmax)
-        _map(axes[9], fig, b.neighbour_xy, b.label, vmax)
+        _map(axes[8], fig, a.neighbour_xy, f"neighbours, model: {a.label}", vmax)
+        _map(axes[9], fig, b.neighbour_xy, f"neighbours, data: {b.label}", vmax)
         axes[10].axis("off")
         axes[11].axis("off")
         lines = [f"neighbour map: TV = {by['neighbour_map'].distance:.3f}"]

@@ -71,14 +71,19 @@ def _speed_scale(rows: list[dict]) -> tuple[float, str]:
 
 
 def plot_summary(path, out, stat: str = "mean", observables: list[str] | None = None) -> Path:
-    """Draw a sweep summary as a phase diagram (one key) or heat maps (two keys).
+    """Draw a sweep summary into ``out`` (FIG.png, .pdf or .svg); see :func:`summary_figure`."""
+    style.check_output(out)
+    with style.paper():
+        return style.save(summary_figure(path, stat, observables), out)
+
+
+def summary_figure(path, stat: str = "mean", observables: list[str] | None = None):
+    """A sweep summary as a phase diagram (one key) or heat maps (two keys).
 
     Parameters
     ----------
     path : str or Path
         summary.csv.
-    out : str or Path
-        FIG.png, .pdf or .svg.
     stat : {'mean', 'final'}
         Which column of each observable.
     observables : list of str, optional
@@ -86,9 +91,8 @@ def plot_summary(path, out, stat: str = "mean", observables: list[str] | None = 
 
     Returns
     -------
-    Path
+    matplotlib.figure.Figure
     """
-    style.check_output(out)
     if stat not in ("mean", "final"):
         raise SchoolError(f"--stat {stat!r} (allowed: mean, final)")
     keys, rows = read(path)
@@ -105,9 +109,9 @@ def plot_summary(path, out, stat: str = "mean", observables: list[str] | None = 
         return v / scale if o == "speed" else v
 
     if len(keys) == 1:
-        return _lines(path, out, keys[0], rows, obs, col, labels, stat)
+        return _lines(path, keys[0], rows, obs, col, labels, stat)
     if len(keys) == 2:
-        return _heat(path, out, keys, rows, obs, col, labels, stat)
+        return _heat(path, keys, rows, obs, col, labels, stat)
     raise SchoolError(f"{path}: {len(keys)} swept keys (allowed: one key for a phase diagram, two for heat maps)")
 
 
@@ -120,7 +124,7 @@ def _axis(rows, key) -> tuple[np.ndarray, list, bool]:
     return x, uniq, numeric
 
 
-def _lines(path, out, key, rows, obs, col, labels, stat) -> Path:
+def _lines(path, key, rows, obs, col, labels, stat):
     x, uniq, numeric = _axis(rows, key)
     xs = np.array(uniq, float) if numeric else np.arange(len(uniq), dtype=float)
     panels = [["polarization", "rotation"]] if "polarization" in obs and "rotation" in obs else []
@@ -138,7 +142,7 @@ def _lines(path, out, key, rows, obs, col, labels, stat) -> Path:
                 ax.plot(xs, mean, "-", color=c, lw=1.4, label=f"{labels.get(o, o)}, mean" if len(group) > 1 else "mean")
             ax.set_ylabel(" / ".join(labels.get(o, o) for o in group) if len(group) > 1 else labels.get(group[0], group[0]))
             if group[0] in ("polarization", "rotation"):
-                ax.set_ylim(-0.02, 1.08)
+                ax.set_ylim(-0.02, 1.2 if len(group) > 1 else 1.05)   # room for the state names
             ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
         if panels and panels[0] == ["polarization", "rotation"]:
             _states(axes[0], x, xs, col("polarization"), col("rotation"))
@@ -146,7 +150,7 @@ def _lines(path, out, key, rows, obs, col, labels, stat) -> Path:
         axes[-1].set_xlabel(key)
         if not numeric:
             axes[-1].set_xticks(xs, [str(u) for u in uniq])
-        return style.save(fig, out)
+        return fig
 
 
 def _states(ax, x, xs, pol, rot) -> None:
@@ -157,11 +161,10 @@ def _states(ax, x, xs, pol, rot) -> None:
         m = x == v
         p, r = np.nanmean(pol[m]), np.nanmean(rot[m])
         if math.isfinite(p) and math.isfinite(r):
-            ax.text(v, 1.045, STATE_NAMES[classify(p, r)], ha="center", va="bottom", fontsize=6.5, color="0.25",
-                    transform=ax.get_xaxis_transform(), clip_on=False)
+            ax.text(v, 1.1, STATE_NAMES[classify(p, r)], ha="center", va="center", fontsize=6.5, color="0.25")
 
 
-def _heat(path, out, keys, rows, obs, col, labels, stat) -> Path:
+def _heat(path, keys, rows, obs, col, labels, stat):
     x, ux, nx = _axis(rows, keys[0])
     y, uy, ny = _axis(rows, keys[1])
     xs = np.array(ux, float) if nx else np.arange(len(ux), dtype=float)
@@ -190,7 +193,7 @@ def _heat(path, out, keys, rows, obs, col, labels, stat) -> Path:
             fig.colorbar(img, ax=ax, shrink=0.9)
         for ax in axes[len(obs):]:
             ax.set_visible(False)
-        return style.save(fig, out)
+        return fig
 
 
-__all__ = ["plot_summary", "read"]
+__all__ = ["plot_summary", "summary_figure", "read"]

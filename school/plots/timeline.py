@@ -61,14 +61,20 @@ def passes(run, prey: list[str]) -> list[tuple[float, float]]:
 
 
 def plot_run(path, out, species: list[str] | None = None, observables: list[str] | None = None) -> Path:
-    """Draw a run file's observables over time and its events.
+    """Draw a run file's observables over time and its events into ``out`` (FIG.png, .pdf or
+    .svg); see :func:`run_figure`."""
+    style.check_output(out)
+    with style.paper():
+        return style.save(run_figure(path, species, observables), out)
+
+
+def run_figure(path, species: list[str] | None = None, observables: list[str] | None = None):
+    """A run file's observables over time and its events.
 
     Parameters
     ----------
     path : str or Path
         A run file (simulated or imported tracks).
-    out : str or Path
-        FIG.png, .pdf or .svg.
     species : list of str, optional
         Species drawn (default all).
     observables : list of str, optional
@@ -77,12 +83,12 @@ def plot_run(path, out, species: list[str] | None = None, observables: list[str]
 
     Returns
     -------
-    Path
+    matplotlib.figure.Figure
+        One axes per panel, then the event raster.
     """
     from ..io import open_run
     from ..tracks.runfile import is_tracked
 
-    style.check_output(out)
     with open_run(path) as run:
         names = species or run.species
         for n in names:
@@ -135,7 +141,7 @@ def plot_run(path, out, species: list[str] | None = None, observables: list[str]
         axes[-1].set_xlabel("time (s)")
         if t.size:
             axes[-1].set_xlim(float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1.0)
-        return style.save(fig, out)
+        return fig
 
 
 def _raster(ax, ev, names: list[str], t: np.ndarray) -> None:
@@ -164,4 +170,4 @@ def _raster(ax, ev, names: list[str], t: np.ndarray) -> None:
     ax.invert_yaxis()
 
 
-__all__ = ["plot_run", "passes", "PASS_BL"]
+__all__ = ["plot_run", "run_figure", "passes", "PASS_BL"]

@@ -136,7 +136,12 @@ def run_figure(path, species: list[str] | None = None, observables: list[str] | 
             for k, (a, b) in enumerate(shaded):
                 ax.axvspan(a, max(b, a + (t[1] - t[0] if t.size > 1 else 0.0)), color=style.PASS_COLOR, alpha=0.12,
                            lw=0, label="predator pass" if k == 0 and ax is axes[0] else None)
-        axes[0].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), title="species")
+        seen: dict = {}   # every species drawn in any panel, then the pass, once each
+        for ax in axes:
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                seen.setdefault(lab, h)
+        labs = sorted(seen, key=lambda lab: lab == "predator pass")
+        axes[0].legend([seen[lab] for lab in labs], labs, loc="upper left", bbox_to_anchor=(1.0, 1.0), title="species")
         axes[0].set_title(title, loc="left")
         axes[-1].set_xlabel("time (s)")
         if t.size:

@@ -5,8 +5,9 @@ The grid is a sweep file (``docs/sweep.md``) written into OUT_DIR (``fit_sweep.t
 :func:`school.distributed.run_sweep`, so a fit resumes like any sweep. Each complete variant is
 then measured like the data (:func:`~school.analysis.distance.compare_runs`'s rules: in the
 data's dimensions, with velocities from positions when the data's are) and its :func:`~school.analysis.distance.distances` to it summed. ``summary.csv`` is
-the sweep's, with ``distance``, ``rank`` (1 = closest) and ``distance_<measure>`` columns; the
-best variant's resolved config is ``best.toml``.
+the sweep's, with ``distance``, ``rank`` (1 = closest) and ``distance_<measure>`` columns. The
+best values are those whose seeds are closest on average; ``best.toml`` is the resolved config of
+their closest seed's run.
 """
 
 from __future__ import annotations
@@ -78,13 +79,15 @@ def write_sweep(out_dir: Path, base: Path, keys: list[str], values: list[list], 
 @dataclass
 class FitResult:
     """What :func:`fit` did: ``out_dir``, ``summary`` (CSV), ``best`` (TOML, None if no variant
-    completed), ``rows`` (the summary's rows, dicts) and ``keys``."""
+    completed), ``rows`` (the summary's rows, dicts), ``keys`` and ``best_row`` (the best values'
+    closest run, with their ``mean_distance`` over seeds)."""
 
     out_dir: Path
     summary: Path
     best: Path | None
     rows: list
     keys: tuple
+    best_row: dict | None = None
 
     def ranked(self) -> list[dict]:
         return sorted((r for r in self.rows if r.get("rank")), key=lambda r: r["rank"])
@@ -96,10 +99,11 @@ class FitResult:
         failed = sum(r.get("status") == "failed" for r in self.rows)
         if failed:
             lines.append(f"  {failed} variant(s) failed (see the message column)")
-        best = self.ranked()[0] if self.ranked() else None
+        best = self.best_row
         if best is not None:
             vals = ", ".join(f"{k} = {best[k]!r}" for k in self.keys)
-            lines.append(f"best: {vals} (distance {best['distance']:.4f}); wrote {self.best} and {self.summary}")
+            lines.append(f"best: {vals} (mean distance over its seeds {best['mean_distance']:.4f}); wrote {self.best} "
+                         f"and {self.summary}")
         else:
             lines.append(f"no variant completed; wrote {self.summary}")
         return "\n".join(lines)
@@ -188,18 +192,31 @@ def fit(tracks, config, keys: list[str], values: list[list], out_dir=None, seeds
     scored = sorted((r for r in rows if isinstance(r.get("distance"), float)), key=lambda r: r["distance"])
     for i, r in enumerate(scored):
         r["rank"] = i + 1
+    best_row = _best(scored, sw.keys)
     cols = columns(sw.keys) + ["distance", "rank"] + DISTANCE_COLUMNS
     summary = res.summary
     _write(summary, rows, cols)
     best = None
-    if scored:
-        v = next(v for v in sw.variants if v.name == scored[0]["variant"])
+    if best_row is not None:
+        v = next(v for v in sw.variants if v.name == best_row["variant"])
         best = out.resolve() / "best.toml"
-        head = (f"# school fit: the variant of {config.name} closest to {tracks.name} ({tracks_species})\n"
-                f"# {', '.join(f'{k} = {scored[0][k]!r}' for k in sw.keys)}; summed distance "
-                f"{scored[0]['distance']:.6g}\n")
+        head = (f"# school fit: the values of {', '.join(sw.keys)} in {config.name} closest to {tracks.name} "
+                f"({tracks_species})\n# {', '.join(f'{k} = {best_row[k]!r}' for k in sw.keys)}: mean summed distance "
+                f"{best_row['mean_distance']:.6g} over its seeds; this is its closest seed's run\n")
         best.write_text(head + v.config_text, encoding="utf-8")
-    return FitResult(out.resolve(), summary, best, rows, tuple(sw.keys))
+    return FitResult(out.resolve(), summary, best, rows, tuple(sw.keys), best_row)
+
+
+def _best(scored: list[dict], keys) -> dict | None:
+    """The row of the best values: the combination of swept values whose seeds have the lowest mean
+    distance (one seed can be lucky), and of its seeds the closest; ``mean_distance`` added."""
+    groups: dict = {}
+    for r in scored:
+        groups.setdefault(tuple(repr(r.get(k)) for k in keys), []).append(r)
+    if not groups:
+        return None
+    rows = min(groups.values(), key=lambda g: sum(r["distance"] for r in g) / len(g))
+    return {**rows[0], "mean_distance": sum(r["distance"] for r in rows) / len(rows)}
 
 
 __all__ = ["fit", "FitResult", "parse_values", "parse_set", "write_sweep", "DISTANCE_COLUMNS"]

@@ -16,9 +16,9 @@ import numpy as np
 from ..errors import SchoolError
 from . import style
 
-LABELS = {"polarization": "polarization $O_p$", "rotation": "rotation $O_r$",
+LABELS = {"polarization": "polarization $O_p$", "rotation": "rotation $O_r$", "distance": "summed distance to the data",
           "nnd": "nearest-neighbour distance (BL)", "speed": "speed", "alive": "fish alive"}
-STATE_NAMES = {"swarm": "swarm", "mill": "torus", "polarized": "parallel", "transition": "transition"}
+STATE_NAMES = {"swarm": "swarm", "mill": "torus", "polarized": "parallel", "transition": "mixed"}
 DEFAULT = ("polarization", "rotation", "nnd", "speed")
 
 
@@ -98,6 +98,7 @@ def summary_figure(path, stat: str = "mean", observables: list[str] | None = Non
     keys, rows = read(path)
     obs = observables or list(DEFAULT)
     have = [c[:-len("_mean")] for c in rows[0] if c.endswith("_mean")]
+    have += [c for c in ("distance",) if c in rows[0]]     # a fit's summed distance to the data
     bad = [o for o in obs if o not in have]
     if bad:
         raise SchoolError(f"{path}: --observables {bad[0]!r}: no such column (allowed: {', '.join(have)})")
@@ -105,7 +106,8 @@ def summary_figure(path, stat: str = "mean", observables: list[str] | None = Non
     labels = {**LABELS, "speed": speed_label}
 
     def col(o):
-        v = np.array([float(r[f"{o}_{stat}"]) if r[f"{o}_{stat}"] not in ("", "nan") else math.nan for r in rows])
+        c = f"{o}_{stat}" if f"{o}_{stat}" in rows[0] else o
+        v = np.array([float(r[c]) if r[c] not in ("", "nan") else math.nan for r in rows])
         return v / scale if o == "speed" else v
 
     if len(keys) == 1:

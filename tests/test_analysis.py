@@ -121,7 +121,7 @@ def test_compare_command_writes_html_and_png_reports(runs, tmp_path):
     from PIL import Image
 
     with Image.open(png) as im:
-        assert im.size == (1050, 1350)
+        assert im.size == (1050, 1650)                                  # 7 × 11 in at 150 dpi
     bad = school_command("compare", runs["swarm"], runs["parallel"], "-o", tmp_path / "r.txt")
     assert bad.returncode == 2 and "unknown report type" in bad.stderr
 

@@ -44,7 +44,7 @@ def _hist(ax, name: str, a: Measures, b: Measures, d: Distance) -> None:
     ax.set_title(ks + w)
 
 
-def _map(ax, fig, xy: np.ndarray, label: str, vmax: float) -> None:
+def _map(ax, fig, xy: np.ndarray, label: str, vmax: float, bar: bool) -> None:
     m = neighbour_map(xy) / (2 * MAP_HALF / MAP_BINS) ** 2       # share per BL²
     img = ax.imshow(m.T, origin="lower", extent=(-MAP_HALF, MAP_HALF, -MAP_HALF, MAP_HALF), cmap="magma",
                     vmin=0.0, vmax=vmax, interpolation="nearest")
@@ -52,30 +52,34 @@ def _map(ax, fig, xy: np.ndarray, label: str, vmax: float) -> None:
     ax.set_xlabel("ahead (BL)")
     ax.set_ylabel("left (BL)")
     ax.set_title(label, fontsize=7)
-    fig.colorbar(img, ax=ax, shrink=0.85, label="share per BL²")
+    if bar:
+        fig.colorbar(img, ax=ax, label="share of neighbours per BL²")
 
 
 def figure(a: Measures, b: Measures, ds: list[Distance]):
-    """The comparison figure of model ``a`` and data ``b``."""
+    """The comparison figure of model ``a`` and data ``b``: a histogram per measure, then both
+    neighbour maps on one colour scale."""
     by = {d.name: d for d in ds}
     names = list(MEASURES)
+    cells = names + ["text"]
+    mosaic = [[c for c in cells[i:i + 3] for _ in range(2)] for i in range(0, 9, 3)] + [["map_a"] * 3 + ["map_b"] * 3]
     with style.paper():
-        fig = style.figure(style.WIDTH, 9.0)
-        axes = fig.subplots(4, 3).ravel()
-        for ax, n in zip(axes, names):
-            _hist(ax, n, a, b, by[n])
-        axes[0].legend(loc="upper left", fontsize=6)
+        fig = style.figure(style.WIDTH, 11.0)
+        ax = fig.subplot_mosaic(mosaic, height_ratios=[1, 1, 1, 1.6])
+        for n in names:
+            _hist(ax[n], n, a, b, by[n])
+        handles, labels = ax[names[0]].get_legend_handles_labels()
         both = [neighbour_map(x) for x in (a.neighbour_xy, b.neighbour_xy) if len(x)]
         vmax = max((float(m.max()) for m in both), default=1.0) / (2 * MAP_HALF / MAP_BINS) ** 2 or 1.0
-        _map(axes[8], fig, a.neighbour_xy, f"neighbours, model: {a.label}", vmax)
-        _map(axes[9], fig, b.neighbour_xy, f"neighbours, data: {b.label}", vmax)
-        axes[10].axis("off")
-        axes[11].axis("off")
-        lines = [f"neighbour map: TV = {by['neighbour_map'].distance:.3f}"]
+        _map(ax["map_a"], fig, a.neighbour_xy, "neighbours around a fish: model", vmax, bar=False)
+        _map(ax["map_b"], fig, b.neighbour_xy, "neighbours around a fish: data", vmax, bar=True)
+        ax["text"].axis("off")
+        ax["text"].legend(handles, ["model: " + a.label, "data: " + b.label], loc="lower left", fontsize=6.5)
         sp = by["speed_polarization"]
-        lines.append(f"speed–polarization r: {sp.a:.3f} vs {sp.b:.3f}")
-        lines.append(f"summed distance: {total(ds):.3f}")
-        axes[10].text(0.0, 0.9, "\n".join(lines), transform=axes[10].transAxes, va="top", fontsize=7.5)
+        lines = [f"neighbour map: TV = {by['neighbour_map'].distance:.3f}",
+                 f"speed–polarization r:\n  model {sp.a:.3f}, data {sp.b:.3f}", f"summed distance: {total(ds):.3f}",
+                 f"{min(a.dims, b.dims)}D, {a.frames} and {b.frames} frames"]
+        ax["text"].text(0.05, 0.95, "\n".join(lines), transform=ax["text"].transAxes, va="top", fontsize=7.5)
         return fig
 
 

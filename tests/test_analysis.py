@@ -14,7 +14,7 @@ import tomli_w
 from analysis_helpers import PX, couzin, gaps, image_xy, school_command, simulate
 
 import behaviours.observables as bobs
-from school.analysis import MEASURES, compare_runs, distances, measure_arrays, measure_run, total
+from school.analysis import MEASURES, compare_runs, measure_arrays, measure_run, total
 from school.analysis import frame as fr
 from school.analysis.fit import parse_set, parse_values
 from school.errors import SchoolError

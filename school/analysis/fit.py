@@ -12,8 +12,6 @@ their closest seed's run.
 
 from __future__ import annotations
 
-import csv
-import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -109,19 +107,6 @@ class FitResult:
         return "\n".join(lines)
 
 
-def _write(path: Path, rows: list[dict], cols: list[str]) -> None:
-    """The fit's summary.csv, cells as the sweep writes them, atomically."""
-    from ..distributed.summary import _cell
-
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(cols)
-        for r in rows:
-            w.writerow([_cell(r.get(c)) for c in cols])
-    os.replace(tmp, path)
-
-
 def fit(tracks, config, keys: list[str], values: list[list], out_dir=None, seeds: list[int] | None = None,
         fixed: dict | None = None, species: str | None = None, tracks_species: str | None = None,
         t_from: float = 0.0, scheduler: str | None = None, workers: int | None = None,
@@ -156,7 +141,7 @@ def fit(tracks, config, keys: list[str], values: list[list], out_dir=None, seeds
     -------
     FitResult
     """
-    from ..distributed.summary import columns
+    from ..distributed.summary import write_summary
     from ..distributed.sweep import run_sweep
     from ..distributed.sweep_config import load_sweep
     from ..io import open_run
@@ -193,9 +178,7 @@ def fit(tracks, config, keys: list[str], values: list[list], out_dir=None, seeds
     for i, r in enumerate(scored):
         r["rank"] = i + 1
     best_row = _best(scored, sw.keys)
-    cols = columns(sw.keys) + ["distance", "rank"] + DISTANCE_COLUMNS
-    summary = res.summary
-    _write(summary, rows, cols)
+    summary = write_summary(res.summary, rows, sw.keys, extra=["distance", "rank"] + DISTANCE_COLUMNS)
     best = None
     if best_row is not None:
         v = next(v for v in sw.variants if v.name == best_row["variant"])

@@ -70,11 +70,12 @@ def _cell(v) -> str:
     return str(v)
 
 
-def write_summary(path: str | Path, rows: list[dict], keys) -> Path:
-    """Write ``rows`` (dicts keyed by :func:`columns`) to ``path``, atomically (a reader never sees half a file)."""
+def write_summary(path: str | Path, rows: list[dict], keys, extra=()) -> Path:
+    """Write ``rows`` (dicts keyed by :func:`columns`, then the ``extra`` columns) to ``path``, atomically
+    (a reader never sees half a file)."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    cols = columns(keys)
+    cols = columns(keys) + list(extra)
     with open(tmp, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(cols)

@@ -18,7 +18,7 @@ from school.config import load_config
 from school.errors import SchoolError
 from school.interactive import Driver, Modeller
 from school.interactive.model import SLIDERS, load_species
-from tests.conftest import REPO
+from conftest import REPO  # not tests.conftest: sleap-io (via movement) installs a top-level "tests" package
 
 SIZE = (320, 200)
 STEPS_BEFORE = 300   # 0.6 s of swimming before an edit

@@ -20,7 +20,7 @@ from school.errors import SchoolError
 from school.interactive import Driver, Modeller
 from school.interactive.model import SLIDERS, load_species
 
-REPO = Path(__file__).resolve().parents[1]  # not "from tests.conftest": another package may install a top-level "tests"
+REPO = Path(__file__).resolve().parents[1]  # not "from tests.conftest": sleap-io (via movement) installs a top-level "tests"
 
 SIZE = (320, 200)
 STEPS_BEFORE = 300   # 0.6 s of swimming before an edit

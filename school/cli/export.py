@@ -37,7 +37,7 @@ def run(args) -> int:
     from ..export import events_path, export, output_kind
     from ..io.outputs import check_output
 
-    outs = [args.output] + ([events_path(args.output)] if output_kind(args.output) != "usd" else [])
+    outs = [args.output] + ([events_path(args.output)] if output_kind(args.output) in ("csv", "parquet") else [])
     for out in outs:
         check_output(out, inputs=[args.run], overwrite=args.overwrite)
     res = export(args.run, args.output, as_=args.as_, per_fish=args.per_fish, frames=args.frames,

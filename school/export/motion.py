@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .prims import quaternions
+
 
 @dataclass
 class FrameData:
@@ -73,7 +75,6 @@ def point_velocities(v_com, x_prev, x_next, p_prev, p_next, dt: float) -> np.nda
 def angular_velocities(R_prev: np.ndarray, R_next: np.ndarray, dt: float) -> np.ndarray:
     """World-frame angular velocities (N, 3) in degrees per second (USD's unit) turning the rotations
     R_prev (N, 3, 3) into R_next over dt seconds (the axis times the rate, right-handed)."""
-    from .usd import quaternions
 
     if dt <= 0.0 or R_prev.shape[0] == 0:
         return np.zeros((R_prev.shape[0], 3))

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .usd import _Group, _Held, body_frames, quaternions, species_colors, static_mesh, surface_detail
+from .prims import _Group, _Held, body_frames, quaternions, species_colors, static_mesh, surface_detail
 
 TRANSLATION_HOLD = 1e-5     # L: a chord changing less than this keeps its written value (float32 noise is ~3e-6)
 

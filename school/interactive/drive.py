@@ -29,10 +29,10 @@ from ..recording import species_meta
 from ..scenario import build
 from ..vocabulary import EVENT_NAMES
 from ..viz.camera import CAMERA_MODES, CameraStyle
-from ..viz.controls import Controls
+from ..viz.controls import Controls, answered, run_window
 from ..viz.scene import Look, Scene
 from .live import LiveView, kernel_threads, restore_threads
-from .window import UPPER_LEFT, require_display, run_window
+from .window import UPPER_LEFT, require_display
 
 TURN_STEP = math.radians(45.0)    # Left/Right change the target direction by this much
 TURN_ENTER = math.radians(20.0)   # larger heading errors are turned; smaller ones steered by the bias
@@ -104,6 +104,7 @@ class Driver(Controls):
             cfg = load_config(config, list(overrides))
             where = str(config)
         self.config = cfg
+        self.title = f"school drive {Path(where).name}"
         self.world = build(cfg)
         self._threads = kernel_threads(sum(int(g.n) for g in self.world.groups))
         self.sim = self.world.sim
@@ -370,29 +371,44 @@ class Driver(Controls):
             f"(target {self.target_speed:.2f})   heading {math.degrees(self.yaw) % 360:5.1f} deg "
             f"(target {math.degrees(self.target_yaw) % 360:5.1f})   {mode.replace('_', ' ')}{rec}")
 
+    def state(self) -> dict:
+        g, k = self.group, self.fish
+        x, y = self.to_pixel(self.position)
+        ahead = self.position + self.length * np.array([math.cos(self.yaw), math.sin(self.yaw), 0.0])
+        hx, hy = self.to_pixel(ahead)
+        return {"time": self.time, "position": self.position.tolist(), "yaw": self.yaw,
+                "pixel": [x, y], "screen_heading": math.degrees(math.atan2(hy - y, hx - x)),
+                "target_yaw": self.target_yaw, "target_speed": self.target_speed,
+                "speed": float(g.surge[k]) / self.length, "mode": MODE_NAMES[int(g.mode[k])],
+                "events": [kind for _, kind in self.events], "camera": self.scene.camera_mode, "zoom": self.zoom,
+                "size": list(self.scene.size),
+                "recording": None if self.recording is None else str(self.recording.path)}
+
     def show(self) -> None:
         """Open the window and drive until it is closed."""
         import vtk
 
-        p = self.scene.plotter
-        iren = p.iren.interactor
-        iren.SetInteractorStyle(vtk.vtkInteractorStyleUser())  # the mouse steers; the camera follows by itself
+        def setup(iren):
+            iren.SetInteractorStyle(vtk.vtkInteractorStyleUser())  # the mouse steers; the camera follows by itself
 
-        def press(*_):
-            self._dragging = True
-            self.click(*iren.GetEventPosition())
+            def press(*_):
+                self._dragging = True
+                self.click(*iren.GetEventPosition())
+                answered(self, "click")
 
-        def move(*_):
-            if self._dragging:
-                self.drag(*iren.GetEventPosition())
+            def move(*_):
+                if self._dragging:
+                    self.drag(*iren.GetEventPosition())
 
-        def release(*_):
-            self._dragging = False
+            def release(*_):
+                self._dragging = False
+                answered(self, "release")
 
-        iren.AddObserver("LeftButtonPressEvent", press)
-        iren.AddObserver("MouseMoveEvent", move)
-        iren.AddObserver("LeftButtonReleaseEvent", release)
-        run_window(p, self.keys, self.tick)
+            iren.AddObserver("LeftButtonPressEvent", press)
+            iren.AddObserver("MouseMoveEvent", move)
+            iren.AddObserver("LeftButtonReleaseEvent", release)
+
+        run_window(self, self.scene.plotter, self.tick, setup)
 
     def close(self, reason: str | None = None) -> None:
         """Close the window and the run file (marked closed cleanly with ``reason``)."""

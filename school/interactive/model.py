@@ -33,11 +33,11 @@ from ..recording import species_meta
 from ..simulation import Simulation, max_dt
 from ..species import PROPULSION_MODES, Body
 from ..viz.camera import CameraStyle
-from ..viz.controls import Controls
+from ..viz.controls import Controls, answered, run_window
 from ..viz.scene import Look, Scene
 from .live import LiveView, kernel_threads, restore_threads
 from .tomlfile import dumps as toml_dumps
-from .window import UPPER_LEFT, require_display, run_window
+from .window import UPPER_LEFT, require_display
 
 BASE_DT = 0.002          # physics step unless the body needs a smaller one
 MAX_STEPS_PER_TICK = 200  # a slow frame drops simulated time rather than stall the window
@@ -47,6 +47,12 @@ FRAME_RADIUS = 0.6       # camera framing radius, body lengths: the fish fills a
 REFRAME = (0.6, 1.6)     # reframe when the length leaves this share of the framed length
 MODEL_CAMERA = CameraStyle(azimuth=-62.0, elevation=38.0, margin=1.0, follow_time=0.0, min_distance=0.01)
 VIEWS = ("follow", "top")
+# Slider column, in viewport shares: each slider's value is in its title (below its tube), so no
+# label is drawn above a tube where it would cover the title of the slider above.
+SLIDER_X = (0.74, 0.98)
+SLIDER_TOP, SLIDER_GAP = 0.93, 0.082
+SLIDER_TUBE = 0.03      # tube thickness, share of the slider's length
+BUTTON_STEP = 190       # px between the turn / rapid-start / save buttons
 
 
 @dataclass(frozen=True)
@@ -161,6 +167,7 @@ class Modeller(Controls):
         elif not isinstance(species, Species):
             species = Species(name="fish", **species.model_dump())
         self.species = species
+        self.title = f"school model {species.name}"
         self.config = Path(config) if config is not None else None
         self.out = Path(out) if out is not None else None
         self.water_density = float(water_density)
@@ -260,9 +267,7 @@ class Modeller(Controls):
             self.preview_rapid_start()
         self._copy_shape()
         self._redraw()
-        w = self._sliders.get(name)
-        if w is not None:
-            w.GetRepresentation().SetValue(float(self.value(name)))
+        self._sync_sliders()   # a propulsion mode also moves the amplitude and wavelength sliders
 
     def on_slider(self, name: str, value: float) -> None:
         """A slider widget moved (the propulsion slider snaps to a mode)."""
@@ -273,6 +278,13 @@ class Modeller(Controls):
         elif abs(float(value) - float(self.value(name))) < 1e-12:
             return
         self.set(name, value)
+
+    def slider_text(self, name: str) -> str:
+        """The title of slider ``name``: its label and current value (the mode's name for propulsion)."""
+        s = self._slider(name)
+        if name == "propulsion":
+            return f"{s.label}: {self.species.propulsion}"
+        return f"{s.label}: {s.fmt % float(self.value(name))}"
 
     # -- previews, time, view ---------------------------------------------
     def preview_turn(self, side: float | None = None) -> None:
@@ -389,26 +401,47 @@ class Modeller(Controls):
         self._redraw()
         return self.scene.render()
 
+    def state(self) -> dict:
+        lp = self.last_preview
+        return {"time": self.time, "paused": self.paused, "camera": self.scene.camera_mode,
+                "values": {s.name: float(self.value(s.name)) for s in SLIDERS},
+                "titles": [self.slider_text(s.name) for s in SLIDERS],
+                "bend": float(np.abs(np.diff(self.group.theta[0])).sum()), "mode": int(self.group.mode[0]),
+                "preview": None if lp is None else dict(lp),
+                "saved": None if getattr(self, "_saved", None) is None else str(self._saved)}
+
     def show(self) -> None:
         """Open the window with the sliders and buttons; run until it is closed."""
         p = self.scene.plotter
-        top, gap = 0.93, 0.082
         for i, s in enumerate(SLIDERS):
-            y = top - i * gap
+            y = SLIDER_TOP - i * SLIDER_GAP
             hi = min(s.hi, self.species.gait.max_frequency) if s.name == "frequency" else s.hi
-            w = p.add_slider_widget(lambda v, n=s.name: self.on_slider(n, v), [s.lo, hi],
-                                    value=float(self.value(s.name)), title=s.label, pointa=(0.74, y),
-                                    pointb=(0.98, y), style="modern", fmt=s.fmt, title_height=0.018,
+            def moved(value, name=s.name):
+                self.on_slider(name, value)
+                answered(self, f"slider {name}")
+
+            w = p.add_slider_widget(moved, [s.lo, hi],
+                                    value=float(self.value(s.name)), title=self.slider_text(s.name),
+                                    pointa=(SLIDER_X[0], y), pointb=(SLIDER_X[1], y), style="modern", fmt=s.fmt,
+                                    title_height=0.018, tube_width=SLIDER_TUBE, slider_width=1.5 * SLIDER_TUBE,
                                     interaction_event="end" if s.name == "propulsion" else "always")
+            w.GetRepresentation().ShowSliderLabelOff()
             self._sliders[s.name] = w
         for k, (label, fn) in enumerate((("turn (t)", self.preview_turn), ("rapid start (r)", self.preview_rapid_start),
                                          ("save (s)", self.save))):
-            x = 10 + 150 * k
-            p.add_checkbox_button_widget(lambda _state, fn=fn: fn(), position=(x, 40), size=26, color_on="white",
-                                         color_off="white")
+            x = 10 + BUTTON_STEP * k
+
+            def press(_state, fn=fn, label=label):
+                fn()
+                answered(self, f"button {label}")
+
+            p.add_checkbox_button_widget(press, position=(x, 40), size=26, color_on="white", color_off="white")
             p.add_text(label, position=(x + 32, 44), font_size=9, color="white", name=f"button{k}")
-        p.iren.add_observer("EndInteractionEvent", lambda *_: setattr(self, "_free_camera", True))
-        run_window(p, self.keys, self.tick)
+
+        def setup(iren):
+            iren.AddObserver("EndInteractionEvent", lambda *_: setattr(self, "_free_camera", True))
+
+        run_window(self, p, self.tick, setup)
 
     def close(self) -> None:
         if self.scene is not None:
@@ -470,6 +503,12 @@ class Modeller(Controls):
         sp.backbone[0, 0, :, :2] = self.group.shape[0]
         sp.backbone[0, 0, :, 2] = 0.0
         self.view.times[0] = self.time
+
+    def _sync_sliders(self) -> None:
+        for name, w in self._sliders.items():
+            rep = w.GetRepresentation()
+            rep.SetValue(float(self.value(name)))
+            rep.SetTitleText(self.slider_text(name))
 
     def _redraw(self) -> None:
         if getattr(self, "scene", None) is None:

@@ -14,18 +14,18 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 
 import numpy as np
 
 from ..errors import SchoolError
 from .camera import CAMERA_MODES
-from .controls import Controls
+from .controls import Controls, answered, run_window
+from .data import RunView
 from .render import run_frame_rate
 from .scene import Look, Scene
 
 SPEEDS = (1 / 16, 1 / 8, 1 / 4, 1 / 2, 1.0, 2.0, 4.0, 8.0, 16.0)
-TICK_MS = 33  # the window's timer period
+REFRESH_S = 1.0   # wall seconds between two looks for frames a writer appended
 
 
 def have_display() -> bool:
@@ -77,6 +77,10 @@ class Player(Controls):
         self.frame = 0
         self._clock = 0.0          # run time of the playhead, s from frame 0
         self._slider = None
+        self.title = f"school play {self.scene.view.path.name}"
+        # a run still being written (or killed) is watched for new frames while the window is open
+        self.growing = not self.scene.view.run.status["closed_cleanly"]
+        self._since_refresh = 0.0
         self._hud = self.scene.plotter.add_text("", position="upper_left", font_size=10, color="white", name="hud")
         self.keys = {
             "space": self.toggle_play, "plus": self.faster, "equal": self.faster, "KP_Add": self.faster,
@@ -129,14 +133,25 @@ class Player(Controls):
         i = CAMERA_MODES.index(self.scene.camera_mode)
         self.set_camera(CAMERA_MODES[(i + 1) % len(CAMERA_MODES)])
 
-    def tick(self, wall_seconds: float) -> None:
-        """Advance the playhead by ``wall_seconds × speed`` of run time when playing; stop at the end."""
+    def tick(self, wall_seconds: float) -> bool:
+        """Advance the playhead by ``wall_seconds × speed`` of run time when playing; stop at the end.
+
+        On a run still being written, look for new frames every second: at the end the playhead then
+        waits for them instead of stopping. Returns whether anything changed (the window redraws).
+        """
+        grew = False
+        if self.growing:
+            self._since_refresh += float(wall_seconds)
+            if self._since_refresh >= REFRESH_S:
+                self._since_refresh = 0.0
+                grew = self.refresh()
         if not self.playing:
-            return
-        self._clock += float(wall_seconds) * self.speed
+            return grew
+        last = self.n_frames - 1
+        self._clock = min(self._clock + float(wall_seconds) * self.speed, last / self.rate)
         k = int(np.floor(self._clock * self.rate + 1e-9))
-        if k >= self.n_frames - 1:
-            k, self.playing = self.n_frames - 1, False
+        if k >= last:
+            k, self.playing = last, self.growing
         if k != self.frame:
             clock = self._clock
             self.seek(k)
@@ -144,7 +159,7 @@ class Player(Controls):
                 self._clock = clock   # keep the fraction of a frame seek() rounds away
         else:
             self._update_hud()
-
+        return True
 
     def on_slider(self, value: float) -> None:
         """The slider moved to ``value`` (a frame index)."""
@@ -153,9 +168,33 @@ class Player(Controls):
             self.playing = False
             self.seek(k)
 
+    def refresh(self) -> bool:
+        """Take the frames a writer appended since the file was opened; True when there were some.
+
+        Raises SchoolError when the file cannot be read any more.
+        """
+        view = self.scene.view
+        run = view.run
+        run.refresh()
+        if run.n_frames <= self.n_frames:
+            return False
+        new = RunView(run)                     # re-tracks the school over every frame, for the cameras
+        new._own, view._own = view._own, False  # the new view closes the file the old one opened
+        self.scene.view = new
+        self.n_frames = new.n_frames
+        self.scene.set_camera(self.scene.camera_mode)
+        if self._slider is not None:
+            self._slider.GetRepresentation().SetMaximumValue(self.n_frames - 1)
+        self._update_hud()
+        return True
+
     def image(self) -> np.ndarray:
         """The current view, (H, W, 3) uint8."""
         return self.scene.render()
+
+    def state(self) -> dict:
+        return {"frame": self.frame, "n_frames": self.n_frames, "playing": self.playing, "speed": self.speed,
+                "camera": self.scene.camera_mode, "size": list(self.scene.size)}
 
     # -- drawing ---------------------------------------------------------
     def _update_hud(self) -> None:
@@ -169,33 +208,21 @@ class Player(Controls):
         self._update_hud()
         if self._slider is not None:
             self._slider.GetRepresentation().SetValue(self.frame)
-        if self.scene.plotter.iren is not None and self._slider is not None:
-            self.scene.plotter.render()
 
     def show(self) -> None:
         """Open the window and run until it is closed."""
         p = self.scene.plotter
-        self._slider = p.add_slider_widget(self.on_slider, [0, max(self.n_frames - 1, 1)], value=self.frame,
-                                           title="frame", fmt="%.0f", pointa=(0.1, 0.06), pointb=(0.9, 0.06),
+        def moved(value):
+            self.on_slider(value)
+            answered(self, "slider")
+
+        self._slider = p.add_slider_widget(moved, [0, max(self.n_frames - 1, 1)], value=self.frame,
+                                           title="frame", fmt="%.0f", pointa=(0.1, 0.1), pointb=(0.9, 0.1),
                                            style="modern", interaction_event="always")
-        for key, fn in self.keys.items():
-            p.iren.clear_events_for_key(key, raise_on_missing=False)   # PyVista binds + and - to point size
-            p.add_key_event(key, fn)
-        last = [time.perf_counter()]
-
-        def on_timer(*_):
-            now = time.perf_counter()
-            self.tick(now - last[0])
-            last[0] = now
-
-        p.show(interactive_update=True, auto_close=False)
-        p.iren.add_observer("TimerEvent", on_timer)
-        p.iren.create_timer(TICK_MS, repeating=True)
-        p.iren.start()
+        run_window(self, p, self.tick)
 
     def close(self) -> None:
         self.scene.close()
-
 
 
 __all__ = ["Player", "SPEEDS", "have_display"]

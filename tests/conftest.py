@@ -97,3 +97,41 @@ def small_scenario(duration: float = 2.0, count: int = 4) -> dict:
 def small_config():
     """``small_config(duration=2.0, count=4) -> dict``: see :func:`small_scenario`."""
     return small_scenario
+
+
+@pytest.fixture(scope="session")
+def xvfb():
+    """A virtual X server for real windows: yields its DISPLAY (``:N``) and stops it after the session.
+
+    Skips, saying which is missing, without the Xvfb and xdotool binaries or python-xlib (screenshots).
+    """
+    import shutil
+
+    missing = [b for b in ("Xvfb", "xdotool") if shutil.which(b) is None]
+    try:
+        import Xlib  # noqa: F401
+    except ImportError:
+        missing.append("python-xlib")
+    if missing:
+        pytest.skip(f"real-window tests need {', '.join(missing)} (apt-get install xvfb xdotool; "
+                    "pip install python-xlib; .ci/run installs them)")
+    read, write = os.pipe()
+    # -displayfd: the server picks a free display number and writes it to the pipe once it is ready;
+    # -noreset: a server reset when its last client leaves would drop the socket of a -displayfd server
+    proc = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", "1600x1000x24", "-nolisten", "tcp",
+                             "-noreset"],
+                            pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(write)
+    try:
+        with os.fdopen(read) as f:
+            number = f.readline().strip()
+        if not number:
+            pytest.skip(f"Xvfb did not start (exit {proc.poll()})")
+        yield f":{number}"
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()

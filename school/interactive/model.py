@@ -242,7 +242,7 @@ class Modeller(Controls):
                 v = float(value)
             except (TypeError, ValueError):
                 v = float("nan")
-            hi = min(s.hi, self.species.gait.max_frequency) if name == "frequency" else s.hi
+            hi = self.slider_range(name)[1]
             if not (s.lo <= v <= hi):
                 raise SchoolError(f"{self._where()}: {s.key}: {value!r} is out of range "
                                   f"(allowed: {s.lo:g} <= {s.name} <= {hi:g})")
@@ -278,6 +278,11 @@ class Modeller(Controls):
         elif abs(float(value) - float(self.value(name))) < 1e-12:
             return
         self.set(name, value)
+
+    def slider_range(self, name: str) -> tuple[float, float]:
+        """(lo, hi) of slider ``name``: the frequency goes up to the species' ``gait.max_frequency``."""
+        s = self._slider(name)
+        return s.lo, (min(s.hi, self.species.gait.max_frequency) if name == "frequency" else s.hi)
 
     def slider_text(self, name: str) -> str:
         """The title of slider ``name``: its label and current value (the mode's name for propulsion)."""
@@ -405,6 +410,7 @@ class Modeller(Controls):
         lp = self.last_preview
         return {"time": self.time, "paused": self.paused, "camera": self.scene.camera_mode,
                 "values": {s.name: float(self.value(s.name)) for s in SLIDERS},
+                "ranges": {s.name: list(self.slider_range(s.name)) for s in SLIDERS},
                 "titles": [self.slider_text(s.name) for s in SLIDERS],
                 "bend": float(np.abs(np.diff(self.group.theta[0])).sum()), "mode": int(self.group.mode[0]),
                 "preview": None if lp is None else dict(lp),
@@ -415,12 +421,12 @@ class Modeller(Controls):
         p = self.scene.plotter
         for i, s in enumerate(SLIDERS):
             y = SLIDER_TOP - i * SLIDER_GAP
-            hi = min(s.hi, self.species.gait.max_frequency) if s.name == "frequency" else s.hi
+
             def moved(value, name=s.name):
                 self.on_slider(name, value)
                 answered(self, f"slider {name}")
 
-            w = p.add_slider_widget(moved, [s.lo, hi],
+            w = p.add_slider_widget(moved, list(self.slider_range(s.name)),
                                     value=float(self.value(s.name)), title=self.slider_text(s.name),
                                     pointa=(SLIDER_X[0], y), pointb=(SLIDER_X[1], y), style="modern", fmt=s.fmt,
                                     title_height=0.018, tube_width=SLIDER_TUBE, slider_width=1.5 * SLIDER_TUBE,

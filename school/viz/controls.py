@@ -25,7 +25,8 @@ class Controls:
     """Mixin for :class:`school.viz.Player` and the interactive modes."""
 
     keys: dict
-    title = "school"    # window title (what ``xdotool search --name`` finds)
+    title = "school"      # window title (what ``xdotool search --name`` finds)
+    window_open = False   # between the window's first draw and its close
 
     def on_key(self, key: str) -> bool:
         """Dispatch a key symbol (VTK names: 'space', 'plus', 'Up', 'c', ...); False if unbound."""
@@ -67,7 +68,13 @@ def report(session, event: str) -> dict | None:
 
 
 def answered(session, event: str) -> None:
-    """After a window input: draw its effect now, then report it (the state line matches the screen)."""
+    """After a window input: draw its effect now, then report it (the state line matches the screen).
+
+    Nothing before the window is shown: a widget calls back once when it is made, and a render then
+    would open the window before PyVista's ``show``.
+    """
+    if not session.window_open:
+        return
     session.scene.plotter.render()
     report(session, event)
 
@@ -120,6 +127,7 @@ def run_window(session, plotter, tick, setup=None) -> None:
         quit_window()
 
     plotter.show(title=session.title, interactive_update=True, auto_close=False)
+    session.window_open = True
     inner = iren.interactor
     if setup is not None:
         setup(inner)
@@ -133,6 +141,7 @@ def run_window(session, plotter, tick, setup=None) -> None:
     try:
         iren.start()
     finally:
+        session.window_open = False
         if main:
             signal.signal(signal.SIGTERM, old)
     report(session, "closed")

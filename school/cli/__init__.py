@@ -11,7 +11,8 @@ import sys
 from ..errors import SchoolError
 
 # Subcommand modules, in the order `school --help` lists them.
-SUBCOMMANDS = ("demo", "run", "info", "validate", "render", "play", "export", "sweep", "model", "drive", "bench")
+SUBCOMMANDS = ("demo", "run", "info", "validate", "render", "play", "export", "sweep", "model", "drive", "serve",
+               "bench")
 
 
 def build_parser() -> argparse.ArgumentParser:

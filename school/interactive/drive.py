@@ -362,14 +362,16 @@ class Driver(Controls):
     def _show_hud(self) -> None:
         if getattr(self, "_hud", None) is None:
             return
+        self._hud.SetText(UPPER_LEFT, self.hud_text())
+
+    def hud_text(self) -> str:
+        """The status line: time, speed and heading with their targets, swim mode, recording."""
         g, k = self.group, self.fish
         mode = MODE_NAMES[int(g.mode[k])]
         rec = f"   recording {self.recording.path}" if self.recording is not None else ""
-        self._hud.SetText(
-            UPPER_LEFT,
-            f"t {self.time:7.2f} s   {g.name} {k}: {float(g.surge[k]) / self.length:4.2f} BL/s "
-            f"(target {self.target_speed:.2f})   heading {math.degrees(self.yaw) % 360:5.1f} deg "
-            f"(target {math.degrees(self.target_yaw) % 360:5.1f})   {mode.replace('_', ' ')}{rec}")
+        return (f"t {self.time:7.2f} s   {g.name} {k}: {float(g.surge[k]) / self.length:4.2f} BL/s "
+                f"(target {self.target_speed:.2f})   heading {math.degrees(self.yaw) % 360:5.1f} deg "
+                f"(target {math.degrees(self.target_yaw) % 360:5.1f})   {mode.replace('_', ' ')}{rec}")
 
     def state(self) -> dict:
         g, k = self.group, self.fish
@@ -386,29 +388,30 @@ class Driver(Controls):
 
     def show(self) -> None:
         """Open the window and drive until it is closed."""
+        run_window(self, self.scene.plotter, self.tick, self.attach_mouse)
+
+    def attach_mouse(self, iren) -> None:
+        """Clicks and drags on ``iren`` (a vtkRenderWindowInteractor) steer; the camera follows by itself."""
         import vtk
 
-        def setup(iren):
-            iren.SetInteractorStyle(vtk.vtkInteractorStyleUser())  # the mouse steers; the camera follows by itself
+        iren.SetInteractorStyle(vtk.vtkInteractorStyleUser())
 
-            def press(*_):
-                self._dragging = True
-                self.click(*iren.GetEventPosition())
-                answered(self, "click")
+        def press(*_):
+            self._dragging = True
+            self.click(*iren.GetEventPosition())
+            answered(self, "click")
 
-            def move(*_):
-                if self._dragging:
-                    self.drag(*iren.GetEventPosition())
+        def move(*_):
+            if self._dragging:
+                self.drag(*iren.GetEventPosition())
 
-            def release(*_):
-                self._dragging = False
-                answered(self, "release")
+        def release(*_):
+            self._dragging = False
+            answered(self, "release")
 
-            iren.AddObserver("LeftButtonPressEvent", press)
-            iren.AddObserver("MouseMoveEvent", move)
-            iren.AddObserver("LeftButtonReleaseEvent", release)
-
-        run_window(self, self.scene.plotter, self.tick, setup)
+        iren.AddObserver("LeftButtonPressEvent", press)
+        iren.AddObserver("MouseMoveEvent", move)
+        iren.AddObserver("LeftButtonReleaseEvent", release)
 
     def close(self, reason: str | None = None) -> None:
         """Close the window and the run file (marked closed cleanly with ``reason``)."""

@@ -444,10 +444,12 @@ class Modeller(Controls):
             p.add_checkbox_button_widget(press, position=(x, 40), size=26, color_on="white", color_off="white")
             p.add_text(label, position=(x + 32, 44), font_size=9, color="white", name=f"button{k}")
 
-        def setup(iren):
-            iren.AddObserver("EndInteractionEvent", lambda *_: setattr(self, "_free_camera", True))
+        run_window(self, p, self.tick, self.attach_mouse)
 
-        run_window(self, p, self.tick, setup)
+    def attach_mouse(self, iren) -> None:
+        """Mouse drags on ``iren`` (a vtkRenderWindowInteractor) orbit the camera until a view key."""
+        # the style, not the interactor, reports the end of a drag
+        iren.GetInteractorStyle().AddObserver("EndInteractionEvent", lambda *_: setattr(self, "_free_camera", True))
 
     def close(self) -> None:
         if self.scene is not None:
@@ -524,9 +526,10 @@ class Modeller(Controls):
         self.scene.update(0)
         if keep is not None:  # a mouse orbit stays until a view key
             cam.position, cam.focal_point, cam.up = keep
-        self._hud.SetText(UPPER_LEFT, self._hud_text())
+        self._hud.SetText(UPPER_LEFT, self.hud_text())
 
-    def _hud_text(self) -> str:
+    def hud_text(self) -> str:
+        """The status lines: every parameter, the speed, the last preview and the last save."""
         sp, g = self.species, self.group
         lines = [f"{sp.name}: {sp.propulsion}   L {sp.length:.3g} m   amplitude {sp.amplitude:.3g} L   "
                  f"wavelength {sp.wavelength:.3g} L   {sp.gait.frequency:.3g} Hz   flexibility {sp.flexibility:.3g} deg",

@@ -197,11 +197,15 @@ class Player(Controls):
                 "camera": self.scene.camera_mode, "size": list(self.scene.size)}
 
     # -- drawing ---------------------------------------------------------
-    def _update_hud(self) -> None:
+    def hud_text(self) -> str:
+        """The status line: time, frame, speed, playing or paused, camera."""
         t = self.scene.view.times[self.frame]
         state = "playing" if self.playing else "paused"
-        self._hud.SetText(2, f"t = {t:7.3f} s   frame {self.frame}/{self.n_frames - 1}   {self.speed:g}x {state}   "
-                           f"camera {self.scene.camera_mode}   [space +/- c 1-4 arrows]")
+        return (f"t = {t:7.3f} s   frame {self.frame}/{self.n_frames - 1}   {self.speed:g}x {state}   "
+                f"camera {self.scene.camera_mode}   [space +/- c 1-4 arrows]")
+
+    def _update_hud(self) -> None:
+        self._hud.SetText(2, self.hud_text())
 
     def _show(self) -> None:
         self.scene.update(self.frame)

@@ -289,3 +289,17 @@ def test_cli_needs_display_and_rejects_bad_input(monkeypatch, capsys):
         assert "needs a display" in capsys.readouterr().err
     with pytest.raises(SchoolError, match=r"--fish: species 'fish' has no fish 3 \(allowed: 0..0\)"):
         Driver(off_screen=True, size=SIZE, fish=3)
+
+
+def test_serve_cli_rejects_bad_input(capsys):
+    """Requirement (issue 19 §2): `school serve` is registered; a missing RUN.h5, a mode-only option without
+    its mode, and a bad port each stop with one clear message (exit 2) before anything is served."""
+    pytest.importorskip("trame")
+    for argv, msg in ((["serve"], "RUN.h5 is missing (allowed: school serve RUN.h5"),
+                      (["serve", "x.h5", "--species", "fish"], "--species: only with --model or --drive"),
+                      (["serve", "x.h5", "--port", "70000"], "--port 70000 is out of range (allowed: 0..65535)"),
+                      (["serve", "--model", "--size", "3x3"], "--size 3x3 is out of range")):
+        assert main(argv) == 2
+        assert msg in capsys.readouterr().err
+    with pytest.raises(SystemExit):   # the two modes exclude each other
+        main(["serve", "--model", "--drive"])

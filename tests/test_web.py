@@ -64,8 +64,9 @@ class Server:
         env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
         env.pop("DISPLAY", None)          # a server with no display: off-screen drawing only
         self.log = open(cwd / "serve.log", "w+")
-        self.proc = subprocess.Popen([SCHOOL, "serve", *map(str, args), "--port", "0", "--size", "x".join(map(str, SIZE))],
-                                     cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=self.log, text=True)
+        size = "x".join(map(str, SIZE))
+        self.proc = subprocess.Popen([SCHOOL, "serve", *map(str, args), "--port", "0", "--size", size], cwd=cwd,
+                                     env=env, stdout=subprocess.PIPE, stderr=self.log, text=True)
         self.out: list[str] = []
         found = threading.Event()
 
@@ -136,11 +137,11 @@ def settle(page, shots, label, before=None, until=lambda img: True, share: float
     end = time.monotonic() + WAIT
     while True:
         img = view(page, shots, label)
-        drawn = img.std() > 2.0
+        drawn = img.reshape(-1, 3).std(axis=0).max() > 2.0    # not one flat colour (the page before an image)
         new = before is None or diff(img, before) > share
         if drawn and new and until(img):
             return img
-        assert time.monotonic() < end, f"{label}: the view did not change (std {img.std():.1f}, " \
+        assert time.monotonic() < end, f"{label}: the view never showed it (drawn {drawn}, new {new}, " \
                                        f"changed {0.0 if before is None else diff(img, before):.4f})"
         time.sleep(0.3)
 
@@ -191,9 +192,6 @@ def test_serve_playback_shows_fish_slider_play_speed_cameras(recorded, browser, 
     the image, play / pause, speed and cameras answer, and the observables are plotted with a time marker."""
     from school.viz import Player
 
-    srv = serve(recorded)
-    page = open_page(browser, srv.url)
-    first = settle(page, shots, "play_start")
     # where the run's fish project at frame 0: the same scene drawn here, with and without the fish
     with Player(recorded, size=SIZE, off_screen=True) as p:
         fish = p.image().astype(int)
@@ -201,12 +199,18 @@ def test_serve_playback_shows_fish_slider_play_speed_cameras(recorded, browser, 
         bare = p.scene.render().astype(int)
     mask = np.abs(fish - bare).max(axis=2) > 40
     mask[:24] = False                       # the status line drawn in the image
+    water = ~mask
+    water[:24] = False
     assert mask.mean() > 0.002
-    got = first.astype(int)
-    near_fish = np.abs(got - fish).sum(axis=2)[mask]
-    near_bare = np.abs(got - bare).sum(axis=2)[mask]
-    assert (near_fish < near_bare).mean() > 0.8, "the page's view has no fish where the run's fish project"
-    assert np.median(np.abs(got - bare).sum(axis=2)[~mask & (np.arange(SIZE[1])[:, None] > 24)]) < 30
+
+    def fish_where_they_project(img):
+        got = img.astype(int)
+        closer = np.abs(got - fish).sum(axis=2)[mask] < np.abs(got - bare).sum(axis=2)[mask]
+        return closer.mean() > 0.8 and np.median(np.abs(got - bare).sum(axis=2)[water]) < 30
+
+    srv = serve(recorded)
+    page = open_page(browser, srv.url)
+    first = settle(page, shots, "play_start", until=fish_where_they_project)
     # the observables and the marker at the current time
     assert page.locator("#plot img").count() == 1
     left0 = page.locator("#marker").bounding_box()["x"]

@@ -102,8 +102,8 @@ class App:
         w, h = self.size()
         raw = self.win.get_image(0, 0, w, h, X.ZPixmap, 0xFFFFFFFF)
         img = np.frombuffer(raw.data, np.uint8).reshape(h, w, 4)[..., 2::-1].copy()   # BGRX -> RGB
-        Image.fromarray(img).save(self.shots / f"{label}.png")
-        assert img.std() > 2.0, f"{label}: blank window"
+        Image.fromarray(img).save(self.shots / f"{label}.png", compress_level=1)
+        assert img.reshape(-1, 3).std(axis=0).max() > 2.0, f"{label}: blank window (one flat colour)"
         return img
 
     def key(self, key: str) -> dict:

@@ -104,7 +104,7 @@ class Driver(Controls):
             cfg = load_config(config, list(overrides))
             where = str(config)
         self.config = cfg
-        self.title = "school drive" if config is None or isinstance(config, dict) else f"school drive {Path(where).name}"
+        self.title = "school drive" if where == "<drive>" else f"school drive {Path(where).name}"
         self.world = build(cfg)
         self._threads = kernel_threads(sum(int(g.n) for g in self.world.groups))
         self.sim = self.world.sim

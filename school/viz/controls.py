@@ -54,14 +54,19 @@ class Controls:
         self.close()
 
 
-def report(session, event: str) -> dict | None:
-    """Print ``state {json}`` for ``session`` after ``event`` when ``SCHOOL_WINDOW_STATE`` is set.
+def reporting() -> bool:
+    """Whether windows print state lines (``SCHOOL_WINDOW_STATE`` set, and not to 0)."""
+    return os.environ.get(STATE_ENV, "") not in ("", "0")
+
+
+def report(session, event: str, state: dict | None = None) -> dict | None:
+    """Print ``state {json}`` for ``session`` (or the given ``state``) after ``event`` when reporting.
 
     Returns the line's state (None when reporting is off).
     """
-    if os.environ.get(STATE_ENV, "") in ("", "0"):
+    if not reporting():
         return None
-    state = session.state()
+    state = session.state() if state is None else state
     sys.stdout.write("state " + json.dumps({"event": event, **state}, default=float) + "\n")
     sys.stdout.flush()
     return state
@@ -84,10 +89,10 @@ def run_window(session, plotter, tick, setup=None) -> None:
     button, or SIGTERM).
 
     Binds ``session.keys`` (and ``q``), calls ``tick(wall_seconds)`` every timer event, redraws after
-    each key and after each tick that does not return False, and calls ``setup(interactor)`` once the window exists (mouse observers, an interactor
-    style). VTK's own one-letter keys (``3`` stereo, ``w`` wireframe, ``s`` surface, ``r`` reset the
-    camera, ``e`` exit...) and PyVista's (``v``, Up/Down zoom, +/− point size) are removed: they would
-    fight the session's bindings.
+    each key and after each tick that does not return False, and calls ``setup(interactor)`` once the
+    window exists (mouse observers, an interactor style). VTK's own one-letter keys (``3`` stereo,
+    ``w`` wireframe, ``s`` surface, ``r`` reset the camera, ``e`` exit...) and PyVista's (``v``,
+    Up/Down zoom, +/− point size) are removed: they would fight the session's bindings.
     """
     iren = plotter.iren
     iren.clear_key_event_callbacks()
@@ -112,11 +117,11 @@ def run_window(session, plotter, tick, setup=None) -> None:
         last[0] = now
         if changed is not False:     # a paused player draws nothing new
             plotter.render()
-        if now - last[1] >= STATE_EVERY and os.environ.get(STATE_ENV, "") not in ("", "0"):
+        if now - last[1] >= STATE_EVERY and reporting():
             last[1] = now
             state = session.state()
             if state != last[2]:          # a paused window prints nothing new
-                last[2] = report(session, "tick")
+                last[2] = report(session, "tick", state)
 
     def on_resize(*_):
         w, h = plotter.ren_win.GetSize()

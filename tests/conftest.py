@@ -123,8 +123,11 @@ def xvfb():
                             pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     os.close(write)
     try:
-        with os.fdopen(read) as f:
-            number = f.readline().strip()
+        import select
+
+        ready, _, _ = select.select([read], [], [], 30.0)    # bounded: a server that never answers
+        number = os.read(read, 64).decode().strip() if ready else ""
+        os.close(read)
         if not number:
             pytest.skip(f"Xvfb did not start (exit {proc.poll()})")
         yield f":{number}"

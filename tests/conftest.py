@@ -127,7 +127,6 @@ def xvfb():
 
         ready, _, _ = select.select([read], [], [], 30.0)    # bounded: a server that never answers
         number = os.read(read, 64).decode().strip() if ready else ""
-        os.close(read)
         if not number:
             pytest.skip(f"Xvfb did not start (exit {proc.poll()})")
         yield f":{number}"
@@ -138,3 +137,4 @@ def xvfb():
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+        os.close(read)   # only now: Xvfb writes to it again, and a closed pipe is fatal to it

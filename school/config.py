@@ -34,6 +34,7 @@ from pydantic import BaseModel, Field, ValidationError, field_validator, model_v
 
 from behaviours.config import BehaviourConfig, cross_check, move_old_keys
 
+from .body import bend_weights
 from .errors import SchoolError, UnstableSettingError
 from .layout import layout_capacity
 from .simulation import max_dt
@@ -184,8 +185,25 @@ class Scenario(Strict):
                 return i
         raise KeyError(name)
 
+    def resolved(self) -> "Scenario":
+        """A copy with every default that another key decides written out: each species' tail
+        amplitude and wavelength (the propulsion mode's), colour (the role's), turn and rapid-start
+        bend weights (the shape's) and, for point agents, the cruising speed. The run is the same;
+        a reader of the run file sees which values it used."""
+        data = self.model_dump(mode="json")
+        for sp, d in zip(self.species, data["species"]):
+            d["gait"]["amplitude"], d["gait"]["wavelength"] = sp.amplitude, sp.wavelength
+            d["color"] = list(sp.base_color())
+            for table, shape in (("turn", "C"), ("rapid_start", sp.rapid_start.shape)):
+                if d[table]["weights"] is None:
+                    d[table]["weights"] = bend_weights(sp.segments, shape).tolist()
+            if sp.body == "point" and d["speed"] is None:
+                d["speed"] = sp.initial.speed
+        return Scenario.model_validate(data)
+
     def to_toml(self) -> str:
-        """The fully resolved config as TOML text (round-trips through :func:`parse_config`)."""
+        """The config as TOML text (round-trips through :func:`parse_config`); run files store
+        ``resolved().to_toml()``."""
         return tomli_w.dumps(self.model_dump(mode="json", exclude_none=True))
 
     @property

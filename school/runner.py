@@ -212,7 +212,7 @@ def _difference(a: Scenario, b: Scenario):
 
     dt, the species and their counts come first: they decide whether a stored state fits at all.
     """
-    da, db = a.model_dump(mode="json"), b.model_dump(mode="json")
+    da, db = a.resolved().model_dump(mode="json"), b.resolved().model_dump(mode="json")
     first = [("simulation.dt", da["simulation"]["dt"], db["simulation"]["dt"]),
              ("species", [sp["name"] for sp in da["species"]], [sp["name"] for sp in db["species"]])]
     first += [(f"species.{i}.count", x["count"], y["count"]) for i, (x, y) in enumerate(zip(da["species"],

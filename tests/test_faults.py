@@ -467,9 +467,9 @@ def test_resume_refuses_another_dt_count_or_species(stopped, tmp_path):
         cmds.append(("run", write_cfg(tmp_path, d, f"{what}.toml"), "--resume", "-o", files[key], "--no-progress"))
     tampered = copy_of(part, tmp_path, "tampered.h5")
     with h5py.File(tampered, "r+") as f:  # the file's own config now says another dt than its checkpoints
-        stored = tomllib.loads(bytes(f["parameters"].attrs["config"]).rstrip(b"\0").decode())
+        stored = tomllib.loads(f["parameters"].attrs["config"])  # variable-length UTF-8: a str
         stored["simulation"]["dt"] = 0.001
-        f["parameters"].attrs["config"] = np.bytes_(tomli_w.dumps(stored).encode())
+        f["parameters"].attrs["config"] = tomli_w.dumps(stored)
     cmds.append(("run", "--resume", tampered, "--no-progress"))
     before = {p: digest(p) for p in list(files.values()) + [tampered]}
     rs = school_many(*cmds)

@@ -119,7 +119,7 @@ def test_reader_lazy(small_run):
     """§5: open_run gives species, times, element slices on demand, events and config, with no re-simulation."""
     out, cfg, summary = small_run
     with open_run(out) as r:
-        assert r.species == ["mackerel"] and r.seed == 5 and r.config == cfg
+        assert r.species == ["mackerel"] and r.seed == 5 and r.config == cfg.resolved()  # every default written out
         assert r.n_frames == summary.frames == 61
         # each frame is the physics step nearest k / frame_rate
         np.testing.assert_allclose(r.times, np.arange(61) / 30.0, atol=0.5 * cfg.simulation.dt + 1e-12)

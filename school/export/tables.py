@@ -20,6 +20,7 @@ TRACK_COLUMNS = (
     ("time", "s", "run time of the frame"),
     ("species", "", "species name"),
     ("fish", "", "fish index within its species (0..N-1)"),
+    ("length", "m", "body length of the fish (BL in a tracks file imported from tracking data)"),
     ("x", "m", "centre of mass, x"), ("y", "m", "centre of mass, y"), ("z", "m", "centre of mass, z"),
     ("vx", "m/s", "velocity of the centre of mass, x"), ("vy", "m/s", "velocity, y"), ("vz", "m/s", "velocity, z"),
     ("hx", "", "heading (unit vector, tail → head), x"), ("hy", "", "heading, y"), ("hz", "", "heading, z"),
@@ -32,7 +33,10 @@ EVENT_COLUMNS = (
     ("fish", "", "fish index within its species"),
     ("kind", "", "turn_start, rapid_start, capture, ..."),
     ("value", "", "turn_start: commanded angle (rad); rapid_start: escape yaw (rad); capture: predator index"),
+    ("value_unit", "", "the unit of value: rad, or index (a fish index)"),
+    ("value_deg", "deg", "value in degrees for the angle events, as the config's [[script]] angles; empty otherwise"),
 )
+ANGLE_EVENTS = ("turn_start", "rapid_start")  # their value is an angle (rad)
 
 
 def _names(values: np.ndarray, names) -> np.ndarray:
@@ -59,6 +63,7 @@ def _block(src: Source, idx: np.ndarray, k0: int) -> dict[str, np.ndarray]:
         parts["time"].append(np.repeat(src.times[k0:k0 + F, None], N, axis=1))
         parts["species"].append(np.full((F, N), sp.name, dtype=object))
         parts["fish"].append(np.broadcast_to(np.arange(N), (F, N)))
+        parts["length"].append(np.broadcast_to(np.asarray(sp.length, np.float32), (F, N)))
         for j, c in enumerate("xyz"):
             parts[c].append(pos[..., j])
             parts["v" + c].append(vel[..., j])
@@ -72,11 +77,55 @@ def _events(src: Source) -> dict[str, np.ndarray]:
     ev = src.run.events
     t = np.asarray(ev["time"], np.float64)
     keep = (t >= src.times[0]) & (t <= src.times[-1])
+    kind = _names(ev["kind"][keep], ev["kind_names"])
+    value = np.asarray(ev["value"][keep], np.float64)
+    angle = np.isin(kind, ANGLE_EVENTS)
     return {"time": t[keep],
             "species": _names(ev["species"][keep], ev["species_names"]),
             "fish": np.asarray(ev["fish"][keep], np.int64),
-            "kind": _names(ev["kind"][keep], ev["kind_names"]),
-            "value": np.asarray(ev["value"][keep], np.float64)}
+            "kind": kind, "value": value,
+            "value_unit": np.where(angle, "rad", "index").astype(object),
+            "value_deg": np.where(angle, np.degrees(value), np.nan)}
+
+
+def _observables(src: Source) -> dict[str, np.ndarray]:
+    """One row per frame and species: frame, time, species, then every observable recorded for it."""
+    obs = src.run.observables
+    names = sorted({name for per in obs.values() for name in per})
+    idx = np.arange(src.frames.start, src.frames.stop, src.frames.step)
+    parts: dict[str, list] = {k: [] for k in ("frame", "time", "species", *names)}
+    for sp in src.species:
+        per = obs.get(sp.name, {})
+        parts["frame"].append(idx)
+        parts["time"].append(src.times)
+        parts["species"].append(np.full(idx.size, sp.name, dtype=object))
+        for name in names:
+            parts[name].append(np.asarray(per[name], np.float64)[idx] if name in per else np.full(idx.size, np.nan))
+    return {k: np.concatenate(v) if v else np.zeros(0) for k, v in parts.items()}
+
+
+def dataframe(run, kind: str = "tracks", frames=None):
+    """A pandas DataFrame of a run: ``"tracks"`` (the tracks table), ``"observables"`` (per frame and
+    species) or ``"events"``; the same columns as the CSV export (``docs/export.md``).
+
+    Parameters
+    ----------
+    run : str, Path or school.io.reader.Run
+    kind : {'tracks', 'observables', 'events'}
+    frames : None, 'A:B', 'A:B:S' or range
+    """
+    import pandas as pd
+
+    builders = {"tracks": None, "observables": _observables, "events": _events}
+    if kind not in builders:
+        raise SchoolError(f"to_dataframe: kind {kind!r} (allowed: {', '.join(builders)})")
+    with Source(run, frames) as src:
+        if kind == "tracks":
+            blocks = [_block(src, idx, k0) for k0, idx in src.blocks()]
+            cols = {name: np.concatenate([b[name] for b in blocks]) for name, _, _ in TRACK_COLUMNS}
+        else:
+            cols = builders[kind](src)
+    return pd.DataFrame(cols)
 
 
 def _text(col: np.ndarray) -> list:
@@ -85,7 +134,10 @@ def _text(col: np.ndarray) -> list:
         return np.where(col, "1", "0").tolist()
     if col.dtype == object:
         return col.tolist()
-    return col.astype(str).tolist()
+    text = col.astype(str)
+    if col.dtype.kind == "f":
+        text[np.isnan(col)] = ""  # an empty cell: no value (value_deg of a capture)
+    return text.tolist()
 
 
 def write_csv(src: Source, path, events_path, progress: bool = False, label: str | None = None) -> int:
@@ -141,10 +193,11 @@ def write_parquet(src: Source, path, events_path, progress: bool = False, label:
             bar.update(idx.size)
     ev = _events(src)
     ev_schema = pa.schema([("time", pa.float64()), ("species", pa.string()), ("fish", pa.int32()),
-                           ("kind", pa.string()), ("value", pa.float64())])
+                           ("kind", pa.string()), ("value", pa.float64()), ("value_unit", pa.string()),
+                           ("value_deg", pa.float64())])
     pq.write_table(pa.table({n: pa.array(ev[n], type=ev_schema.field(n).type) for n in ev_schema.names},
                             schema=ev_schema), str(events_path))
     return rows
 
 
-__all__ = ["write_csv", "write_parquet", "TRACK_COLUMNS", "EVENT_COLUMNS"]
+__all__ = ["write_csv", "write_parquet", "dataframe", "TRACK_COLUMNS", "EVENT_COLUMNS"]

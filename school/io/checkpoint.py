@@ -137,7 +137,7 @@ def mismatch(state: dict[str, np.ndarray], config, template: dict[str, np.ndarra
 def create_slots(f, size_hint: int = 1 << 16) -> None:
     """Create ``/checkpoint/slot{0,1}`` (before the file switches to SWMR)."""
     root = f.create_group("checkpoint")
-    root.attrs["format"] = np.bytes_(b"npz")
+    root.attrs["format"] = "npz"  # variable-length UTF-8, like every string attribute
     chunk = int(min(max(size_hint, 4096), 1 << 20))
     for name in SLOTS:
         g = root.create_group(name)

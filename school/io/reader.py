@@ -349,6 +349,14 @@ class Run:
         except (OSError, RuntimeError, ValueError) as exc:
             raise SchoolError(f"{self.path}: {what}: cannot read ({_short(exc)}); the file is corrupt") from None
 
+    def to_dataframe(self, kind: str = "tracks", frames=None):
+        """This run as a pandas DataFrame: ``kind`` ``"tracks"`` (one row per fish per frame, with the body
+        length), ``"observables"`` (one row per frame and species) or ``"events"`` (values also in
+        degrees for angle events); the columns of ``school export`` (``docs/export.md``)."""
+        from ..export.tables import dataframe  # the exporters' tables: one implementation of the columns
+
+        return dataframe(self, kind, frames)
+
     def close(self) -> None:
         self.f.close()
 

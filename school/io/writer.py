@@ -45,21 +45,20 @@ from .lock import HDF5_LOCKING, WriterLock
 
 ELEMENTS = ("position", "velocity", "heading", "backbone", "mode", "alive")
 UNITS = {"position": "m", "velocity": "m s-1", "heading": "", "backbone": "m", "speed": "m s-1"}
-STATUS_TEXT = 256
 CHUNK_BYTES = 1 << 16   # aim of a chunk's size; a chunk never splits a frame
 MAX_FRAMES_PER_CHUNK = 256
 
 
-def _s(text: str, n: int | None = None) -> np.bytes_:
-    """A fixed-length string (SWMR readers cannot read variable-length ones)."""
-    b = str(text).encode("utf-8")
-    if n is not None:
-        b = b[:n].ljust(n, b"\0") if len(b) < n else b[:n]
-    return np.bytes_(b)
+def _s(text: str) -> str:
+    """A string attribute: h5py writes a ``str`` as variable-length UTF-8, which every H5MD reader
+    takes as text (MDAnalysis refuses fixed-length bytes). All are written before the SWMR switch,
+    or after the file is closed, so SWMR readers read them too."""
+    return str(text)
 
 
 def _names(items: Sequence[str]) -> np.ndarray:
-    return np.array([str(x).encode() for x in items], dtype="S")
+    """A list of names as one variable-length UTF-8 string array attribute."""
+    return np.array([str(x) for x in items], dtype=h5py.string_dtype("utf-8"))
 
 
 @dataclass
@@ -464,7 +463,7 @@ class Recorder:
         st = f.create_group("status")
         st.attrs["closed_cleanly"] = np.bool_(False)
         st.attrs["last_frame"] = np.int64(-1)
-        st.attrs["stop_reason"] = _s("running", STATUS_TEXT)
+        st.attrs["stop_reason"] = _s("running")
 
         self._identity = ckpt.identity(dt, [(sp.name, sp.n) for sp in self.species])
         ckpt.create_slots(f, size_hint=int(ckpt.pack({**checkpoint_template, **self._identity}).size))
@@ -650,7 +649,7 @@ class Recorder:
                 st = f["status"]
                 st.attrs["closed_cleanly"] = np.bool_(True)
                 st.attrs["last_frame"] = np.int64(self.n_frames - 1)
-                st.attrs["stop_reason"] = _s(reason, STATUS_TEXT)
+                st.attrs["stop_reason"] = _s(reason)
         if self._own_lock:
             self.lock.release()
 

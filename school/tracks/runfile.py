@@ -65,7 +65,7 @@ def write_run(tr: Tracks, fr: Frames, out: str | Path, species: str = SPECIES) -
     lengths = np.ones(N)
     meta = species_meta(cfg.species[0], SimpleNamespace(n=N, backbone=np.zeros((N, P, 3)), length=lengths))
     meta.segments = P - 1
-    rec = Recorder(out, cfg.to_toml(), seed=0, dt=cfg.simulation.dt, species=[meta], checkpoint_template={},
+    rec = Recorder(out, cfg.resolved().to_toml(), seed=0, dt=cfg.simulation.dt, species=[meta], checkpoint_template={},
                    observables=recorders("heading"), compression=0)
     mode = np.zeros(N, np.int8)
     try:

@@ -68,7 +68,8 @@ class Recording:
         self.stage = stage
         metas = metas if metas is not None else [species_meta(sp, g) for sp, g in zip(stage.species, stage.groups)]
         self.recorder = Recorder(Path(path), cfg.resolved().to_toml(), cfg.simulation.seed, cfg.simulation.dt,
-                                 metas, stage.state_dict(), observables=stage.observables(), flush_seconds=flush_seconds,
+                                 metas, stage.state_dict(), observables=stage.observables(),
+                                 flush_seconds=flush_seconds,
                                  compression=cfg.simulation.compression, lock=lock)
         self.checkpoints = checkpoints
         self._ck_every = max(1, int(round(cfg.simulation.checkpoint_interval / cfg.simulation.dt)))

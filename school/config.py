@@ -38,7 +38,7 @@ from .errors import SchoolError, UnstableSettingError
 from .layout import layout_capacity
 from .simulation import max_dt
 from .species import Body, Strict
-from .world import OBSTACLE_KINDS, Obstacle, Vec3, World
+from .world import OBSTACLE_KINDS, Obstacle, Vec3, World, check_point
 
 LAYOUTS = ("line", "grid", "box", "sphere", "disc")
 COMMANDS = ("steady", "turn", "rapid_start", "climb")
@@ -69,6 +69,11 @@ class Initial(Strict):
     spacing: float = Field(0.5, gt=0.0, le=1.0e4, description="m, for line and grid")
     heading: Any = Field((1.0, 0.0, 0.0), description='[x, y, z] or "random"')
     speed: float = Field(0.0, ge=0.0, le=100.0, description="m/s")
+
+    @field_validator("center")
+    @classmethod
+    def _center(cls, v):
+        return check_point(v)
 
     @field_validator("size")
     @classmethod
@@ -484,6 +489,9 @@ def _cross_checks(cfg: Scenario, file: str) -> list[str]:
             f"(allowed: <= {1.0 / sim.dt:g})"
         )
     names = [s.name for s in cfg.species]
+    if cfg.n_fish == 0:
+        out.append(f"{file}: species: every species has count = 0, so the scene has no fish "
+                   "(allowed: count >= 1 in at least one species)")
     for i, s in enumerate(cfg.species):
         if names.index(s.name) != i:
             out.append(f"{file}: species.{i}.name: {s.name!r} is used by species {names.index(s.name)} (allowed: a new name)")

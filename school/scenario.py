@@ -181,7 +181,7 @@ class Stage:
     config : Scenario
     sim : school.simulation.Simulation
     groups : list
-        One group per species with ``count > 0``, in file order.
+        One group per species, in file order (a species of count 0 is a group of no fish).
     species : list of Species
         The config of each group, aligned with ``groups``.
     rng : numpy.random.Generator
@@ -288,9 +288,7 @@ def build(config: Scenario) -> Stage:
     rng = np.random.default_rng(config.simulation.seed)
     sim = Simulation(dt=config.simulation.dt, water_density=config.world.water_density)
     groups, species = [], []
-    for sp in config.species:
-        if sp.count == 0:
-            continue
+    for sp in config.species:  # a species of count 0 is a group of no fish: its file still lists it
         lengths = initial_lengths(sp, rng)
         pos = layout_positions(sp, rng)
         yaw, pitch = initial_headings(sp, rng)

@@ -26,13 +26,26 @@ from __future__ import annotations
 from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
-from pydantic import Discriminator, Field, Tag, model_validator
+from pydantic import Discriminator, Field, Tag, field_validator, model_validator
 
 from .species import Strict
 
-__all__ = ["Vec3", "Box", "Sphere", "OBSTACLE_KINDS", "Obstacle", "World"]
+__all__ = ["Vec3", "MAX_COORD", "check_point", "Box", "Sphere", "OBSTACLE_KINDS", "Obstacle", "World"]
 
 Vec3 = tuple[float, float, float]
+
+# m: the largest coordinate of a place in the world. Frames are float32 (largest 3.4e38), so a
+# position up to 1e38 plus any layout's extent (1e5 m) and any motion (100 m/s for 1e7 s) stays finite.
+MAX_COORD = 1.0e38
+
+
+def check_point(v: Vec3) -> Vec3:
+    """``v`` if every coordinate lies within ±:data:`MAX_COORD`; else a ValueError in config terms."""
+    bad = next((x for x in v if not abs(x) <= MAX_COORD), None)
+    if bad is not None:
+        raise ValueError(f"{bad!r} m is beyond what the run file's float32 frames hold "
+                         f"(allowed: |x| <= {MAX_COORD:g} m on every axis)")
+    return v
 
 
 class Box(Strict):
@@ -40,6 +53,11 @@ class Box(Strict):
 
     min: Vec3
     max: Vec3
+
+    @field_validator("min", "max")
+    @classmethod
+    def _in_range(cls, v):
+        return check_point(v)
 
     @model_validator(mode="after")
     def _order(self) -> "Box":
@@ -54,6 +72,11 @@ class Sphere(Strict):
     kind: Literal["sphere"] = "sphere"
     center: Vec3 = (0.0, 0.0, 0.0)
     radius: float = Field(1.0, gt=0.0, le=1.0e4, description="m")
+
+    @field_validator("center")
+    @classmethod
+    def _in_range(cls, v):
+        return check_point(v)
 
 
 # Every obstacle class, by its ``kind``.

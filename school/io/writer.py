@@ -31,6 +31,7 @@ import h5py
 import numpy as np
 
 from .. import __version__, threads
+from ..errors import NonFiniteStateError
 from ..vocabulary import EVENT_NAMES, MODE_NAMES
 from . import checkpoint as ckpt
 
@@ -39,6 +40,7 @@ UNITS = {"position": "m", "velocity": "m s-1", "heading": "", "backbone": "m", "
 STATUS_TEXT = 256
 CHUNK_BYTES = 1 << 16   # aim of a chunk's size; a chunk never splits a frame
 MAX_FRAMES_PER_CHUNK = 256
+FLOAT32_MAX = float(np.finfo(np.float32).max)  # frames are float32: anything beyond becomes inf
 
 
 def _s(text: str, n: int | None = None) -> np.bytes_:
@@ -116,6 +118,17 @@ def mean_speed(g) -> float:
     if not alive.any():
         return float("nan")
     return float(np.sqrt(np.einsum("ij,ij->i", v[alive], v[alive])).mean())
+
+
+def _check_float32(name: str, time: float, vals: dict) -> None:
+    """Raise :class:`~school.errors.NonFiniteStateError` if a float element of a frame (float64,
+    (N, ...)) would be NaN or inf once cast to the file's float32 (a finite float64 above 3.4e38 is)."""
+    for el in ("position", "velocity", "heading", "backbone"):
+        a = np.asarray(vals[el])
+        if a.size == 0 or (a.max() <= FLOAT32_MAX and a.min() >= -FLOAT32_MAX):  # NaN fails both
+            continue
+        bad = ~(np.abs(a.reshape(a.shape[0], -1)) <= FLOAT32_MAX).all(axis=1)
+        raise NonFiniteStateError(name, int(np.flatnonzero(bad)[0]), time, f"{el} in the float32 frame")
 
 
 class _Series:
@@ -209,6 +222,8 @@ class _DirectSeries(_Series):
     def _pieces(self, n: str, b: np.ndarray) -> list[np.ndarray]:
         """The chunks of buffer ``b`` along the fish axis, the last padded to full size."""
         cf = self.part[n]
+        if b.ndim >= 2 and b.shape[1] == 0:  # no fish: only the frame axis grows
+            return []
         if b.ndim < 2 or cf >= b.shape[1]:
             return [b]
         out = []
@@ -349,8 +364,9 @@ class Recorder:
                 e["time"] = tim
                 # whole frames, split along the fish axis into one part per compressing core
                 part = max(1, -(-shape[0] // self._parts))
-                d = e.create_dataset("value", shape=(0,) + shape, maxshape=(None,) + shape, dtype=dtype,
-                                     chunks=(k, part) + tuple(max(1, s) for s in shape[1:]), **comp)
+                # a species of no fish: its fish axis is resizable too, since a chunk cannot be 0 wide
+                d = e.create_dataset("value", shape=(0,) + shape, maxshape=(None,) + tuple(s or None for s in shape),
+                                     dtype=dtype, chunks=(k, part) + tuple(max(1, s) for s in shape[1:]), **comp)
                 if el in UNITS and UNITS[el]:
                     d.attrs["unit"] = _s(UNITS[el])
                 if el == "mode":
@@ -452,10 +468,18 @@ class Recorder:
             One group per species of the file, in order, each with
             ``position (N,3)``, ``velocity (N,3)``, ``heading (N,3)``,
             ``backbone (N,n+1,3)``, ``mode (N,)``, ``alive (N,)``.
+
+        Raises
+        ------
+        NonFiniteStateError
+            If a float element is NaN, inf or beyond float32's range (it would be inf in the
+            file); nothing of the frame is written.
         """
+        frames = [{el: getattr(g, el) for el in ELEMENTS} for g in groups]
+        for (sp, _, _), vals in zip(self._series, frames):  # checked whole, so no half frame is written
+            _check_float32(sp.name, time, vals)
         self._clock.put({"step": step, "time": time})
-        for (sp, ser, oser), g in zip(self._series, groups):
-            vals = {el: getattr(g, el) for el in ELEMENTS}
+        for (sp, ser, oser), g, vals in zip(self._series, groups, frames):
             ser.put(vals)
             oser.put(self._observe(g, vals))
         self.n_frames += 1

@@ -296,6 +296,9 @@ class Behaviour:
         fov = cfg.couzin.field_of_view if is_couzin else cfg.reynolds.field_of_view
         cos_half = float(np.cos(np.radians(0.5 * fov)))
         radius, k_near = _reach(cfg, L)
+        b = self.world.bounds
+        if b is not None:  # neighbour radii are bounded by the world: nothing inside it is farther apart
+            radius = min(radius, float(np.linalg.norm(np.subtract(b.max, b.min))))
         with self.timer("neighbours"):
             nbr = neighbours(pos, radius, head, fov, k_max=cfg.neighbours.k_max, k_nearest=k_near)
         ctx = RuleContext(pos, vel, head, L, cruise, nbr, pred_pos, pred_vel, self.world, dt, time,

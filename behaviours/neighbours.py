@@ -221,6 +221,13 @@ def neighbours(
     total = np.zeros(n, np.int64)
     if src.shape[0] == 0 or n == 0 or not radius > 0:
         return NeighbourList(np.full((n, k_cap), -1, np.int64), total, np.full((n, k_cap), np.inf), k_cap)
+    # no two points are farther apart than their bounding box's diagonal: a radius beyond it finds
+    # nothing more, only makes the cells coarser and r² overflow
+    lo, hi = np.minimum(qry.min(axis=0), src.min(axis=0)), np.maximum(qry.max(axis=0), src.max(axis=0))
+    span = float(np.sqrt(np.sum((hi - lo) ** 2)))
+    if span > 0.0:
+        radius = min(float(radius), span * (1.0 + 1e-6))
+        r2 = radius * radius
     self_index = np.arange(n, dtype=np.int64) if same else np.full(n, -1, np.int64)
     if k_nearest is not None:
         return _k_nearest(qry, src, hd, float(radius), cos_half, use_fov, self_index, k_cap, fov)
@@ -230,7 +237,8 @@ def neighbours(
         worst = int(total.max())
         if worst <= k_cap:
             break
-        k_cap = max(worst, int(1.5 * k_cap) + 1)  # overflow: grow with headroom, rerun on the same cells
+        # overflow: grow with headroom (never past the sources there are), rerun on the same cells
+        k_cap = max(worst, min(int(1.5 * k_cap) + 1, src.shape[0] - (1 if same else 0)))
     return NeighbourList(index, np.minimum(total, k_cap), dist2, k_cap)
 
 

@@ -642,8 +642,9 @@ def read_toml(path: str | Path, what: str = "a TOML scenario file", docs: str = 
         raise SchoolError(f"{p}: (syntax): {exc} (allowed: TOML, see {docs})") from None
 
 
-def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None) -> Scenario:
-    """Load, override and validate a scenario file.
+def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None,
+                memory: bool = True) -> Scenario:
+    """Load, override and validate a scenario file, and check that this machine can run it.
 
     Parameters
     ----------
@@ -653,6 +654,9 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), s
         ``--set`` items, ``dotted.key=value``.
     seed : int, optional
         Replaces ``simulation.seed`` (the ``--seed`` option).
+    memory : bool
+        Refuse a scenario whose memory estimate (:func:`school.memory.check_memory`) is more than
+        this process may allocate.
 
     Returns
     -------
@@ -669,7 +673,12 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), s
         sim = data.setdefault("simulation", {})
         if isinstance(sim, dict):
             sim["seed"] = seed
-    return parse_config(data, file=str(path))
+    cfg = parse_config(data, file=str(path))
+    if memory:
+        from .memory import check_memory
+
+        check_memory(cfg, str(path))
+    return cfg
 
 
 __all__ = [

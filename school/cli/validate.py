@@ -1,4 +1,4 @@
-"""`school validate`: check a scenario file and run nothing."""
+"""`school validate`: check a scenario file, print its memory estimate, and run nothing."""
 
 from __future__ import annotations
 
@@ -16,13 +16,16 @@ def add_parser(sub):
 
 def run(args) -> int:
     from ..config import load_config
+    from ..memory import available, estimate, size_text
 
-    cfg = load_config(args.config, args.overrides, args.seed)
+    cfg = load_config(args.config, args.overrides, args.seed)  # refuses a run this machine cannot hold
     if args.show:
         print(cfg.to_toml(), end="")
     s = cfg.simulation
     species = ", ".join(f"{sp.name} ×{sp.count}" for sp in cfg.species)
     frames = int(s.duration * s.frame_rate) + 1
+    have, what = available()
     print(f"{args.config}: ok: {species}; {s.duration:g} s at dt {s.dt:g} s, ~{frames} frames, seed {s.seed}, "
-          f"behaviour {getattr(cfg.behaviour, 'model', 'none')}, {len(cfg.script)} script entries")
+          f"behaviour {getattr(cfg.behaviour, 'model', 'none')}, {len(cfg.script)} script entries; "
+          f"memory {estimate(cfg).text()} of {size_text(have)} ({what})")
     return 0

@@ -2,35 +2,46 @@
 
 from __future__ import annotations
 
-
 from . import options
 
 DESCRIPTION = """Run every variant of SWEEP.toml (a base config, a [sweep] grid or samples, and seeds;
 see docs/sweep.md) as one Dask task each, writing OUT_DIR/<variant>.h5 and OUT_DIR/summary.csv.
-Rerunning skips complete variants and resumes partial ones."""
+Rerunning skips complete variants and resumes partial ones; a file this sweep did not write is
+never touched, and one sweep at a time writes an OUT_DIR. A --scheduler's results are unpickled
+here, so it can run code in this process: connect only to schedulers you trust (tls:// off your
+own network)."""
 
 
 def add_parser(sub):
     p = sub.add_parser("sweep", help="run the variants of a sweep file on a Dask cluster", description=DESCRIPTION)
     p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file")
     options.output(p, "OUT_DIR", "directory of the run files (default runs/<sweep name>)")
-    options.dask(p, scheduler="tcp://host:port of a running Dask scheduler (default: start a local cluster)",
+    options.dask(p, scheduler="tcp://host:port or tls://host:port of a running Dask scheduler you trust "
+                              "(default: start a local cluster)",
                  workers="local worker processes (default min(cores, variants)); with --scheduler, wait for N workers")
+    p.add_argument("--tls-ca-file", metavar="PEM", help="tls:// scheduler: CA certificate(s) to verify it by "
+                                                        "(default Dask's distributed.comm.tls config)")
+    p.add_argument("--tls-cert", metavar="PEM", help="tls:// scheduler: this client's certificate")
+    p.add_argument("--tls-key", metavar="PEM", help="tls:// scheduler: this client's private key (if not in --tls-cert)")
     p.add_argument("--dry-run", action="store_true", help="validate the sweep and list its variants; run nothing")
     options.no_progress(p)
     return p
 
 
 def run(args) -> int:
+    from ..distributed.cluster import security
     from ..distributed.sweep import run_sweep
     from ..distributed.sweep_config import load_sweep
 
+    sec = security(args.scheduler, tls_ca_file=args.tls_ca_file, tls_client_cert=args.tls_cert,
+                   tls_client_key=args.tls_key)
     sw = load_sweep(args.sweep)
     if args.dry_run:
         for v in sw.variants:
             print(v.name, " ".join(f"{k}={val!r}" for k, val in v.overrides.items()))
         print(f"{len(sw.variants)} variants of {sw.base} ({sw.mode}); nothing run")
         return 0
-    res = run_sweep(sw, args.output, scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress)
+    res = run_sweep(sw, args.output, scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress,
+                    security=sec)
     print(res.text())
     return 1 if res.failed else 0

@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import time
 import uuid
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import SchoolError
 from .cluster import connect, host_procs
+from .lock import sweep_lock
 from .summary import write_summary
 from .sweep_config import Sweep, load_sweep
 from .variant import run_variant
@@ -56,7 +58,7 @@ def _spec(sw: Sweep, v, out_dir: Path, hosts: dict) -> dict:
 
 
 def run_sweep(sweep: str | Path | Sweep, out_dir: str | Path | None = None, scheduler: str | None = None,
-              workers: int | None = None, progress: bool = True) -> SweepResult:
+              workers: int | None = None, progress: bool = True, security=None) -> SweepResult:
     """Run every variant of a sweep file as a Dask task and write ``OUT_DIR/summary.csv``.
 
     Parameters
@@ -67,12 +69,15 @@ def run_sweep(sweep: str | Path | Sweep, out_dir: str | Path | None = None, sche
         Where the run files and the summary go; default ``runs/<sweep file stem>``. On a
         cluster it must be a path every worker can write (a shared file system).
     scheduler : str, optional
-        ``tcp://host:port`` of a running Dask scheduler; default a local cluster.
+        ``tcp://host:port`` or ``tls://host:port`` of a running Dask scheduler; default a local
+        cluster. Its results are unpickled here: connect only to a scheduler you trust.
     workers : int, optional
         Local worker processes (default ``min(cores, variants)``), or, with ``scheduler``,
         the number of workers to wait for.
     progress : bool
         A tqdm bar over the variants on stderr.
+    security : distributed.security.Security, optional
+        TLS settings (:func:`school.distributed.cluster.security`); default Dask's configuration.
 
     Returns
     -------
@@ -82,7 +87,8 @@ def run_sweep(sweep: str | Path | Sweep, out_dir: str | Path | None = None, sche
     Raises
     ------
     SchoolError
-        A bad sweep file or base config, an unusable OUT_DIR, an unreachable scheduler.
+        A bad sweep file or base config, an unusable OUT_DIR or one that another sweep is writing
+        (``OUT_DIR/.sweep.lock``, :mod:`.lock`), an unreachable scheduler.
     """
     from distributed import as_completed
     from tqdm import tqdm
@@ -96,12 +102,17 @@ def run_sweep(sweep: str | Path | Sweep, out_dir: str | Path | None = None, sche
     rows = [{"variant": v.name, "status": "pending", "seed": v.seed, **v.overrides,
              "file": str(out / f"{v.name}.h5")} for v in sw.variants]
 
-    with connect(scheduler, workers, len(rows)) as client:  # nothing is written before the cluster answers
+    with ExitStack() as hold:
+        # one sweep per OUT_DIR: an existing one is locked first, so a second sweep is refused at once
+        locked = out.is_dir() and hold.enter_context(sweep_lock(out))
+        client = hold.enter_context(connect(scheduler, workers, len(rows), security=security))  # nothing new before it answers
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise SchoolError(f"-o {out}: cannot create the directory ({exc.strerror}) (allowed: a writable "
                               "directory)") from None
+        if not locked:
+            hold.enter_context(sweep_lock(out))
         write_summary(summary, rows, sw.keys)
         hosts = host_procs(client)
         token = uuid.uuid4().hex[:8]  # keys unique per sweep: a long-lived cluster may hold old ones

@@ -450,18 +450,17 @@ def _base(path: Path, t: _Tables) -> tuple[Path, dict]:
 
 
 def _combos(path: Path, t: _Tables) -> list[tuple]:
-    """The swept values of each variant before seeds: the grid's product, or the samples drawn."""
-    if t.grid:
-        combos = list(itertools.product(*[v for _, v in t.grid]))
-    elif t.ranges:
-        rng = np.random.default_rng(t.sample_seed)
-        combos = [tuple(_draw(rng, r) for _, r in t.ranges) for _ in range(t.samples)]
-    else:
-        combos = [()]
-    n = len(combos) * (len(t.seeds) if t.seeds else 1)
+    """The swept values of each variant before seeds: the grid's product, or the samples drawn.
+    Their number is checked first, from the lengths alone (a grid of 10^12 is never built)."""
+    n = (math.prod(len(v) for _, v in t.grid) if t.grid else t.samples if t.ranges else 1) * len(t.seeds or [1])
     if n > MAX_VARIANTS:
         raise SchoolError(f"{path}: sweep: {n} variants (allowed: at most {MAX_VARIANTS})")
-    return combos
+    if t.grid:
+        return list(itertools.product(*[v for _, v in t.grid]))
+    if t.ranges:
+        rng = np.random.default_rng(t.sample_seed)
+        return [tuple(_draw(rng, r) for _, r in t.ranges) for _ in range(t.samples)]
+    return [()]
 
 
 def _variants(path: Path, t: _Tables, base_data: dict, combos: list) -> tuple[list, list[str]]:

@@ -5,11 +5,13 @@ The run file ``OUT_DIR/<variant>.h5`` decides what happens:
 * complete (closed cleanly at ``simulation.duration``): skipped;
 * partial with a checkpoint (a killed worker, an interrupted sweep): resumed by
   :func:`school.runner.run` from its newest checkpoint;
-* unreadable, or without a checkpoint (killed while being created): run again from t = 0;
+* without a checkpoint (killed before its first): run again from t = 0;
 * missing: run.
 
-A file holding another config is an error of that variant (nothing is overwritten). After the
-run, ``/parameters`` gets the attributes ``sweep_variant``, ``sweep_overrides`` (JSON),
+Only a run file that school wrote for this variant's config is resumed or replaced. Anything
+else at that path (another program's HDF5 file, a text file, a file too damaged to tell, a run of
+another config) is an error of the variant, and the file is left byte for byte as it was. After
+the run, ``/parameters`` gets the attributes ``sweep_variant``, ``sweep_overrides`` (JSON),
 ``sweep_file`` and ``sweep_wall_time``.
 """
 
@@ -42,8 +44,25 @@ def _flat(d, prefix=""):
     return out
 
 
+class NotThisVariant(SchoolError):
+    """A file at the variant's path that this sweep may not touch."""
+
+
+def _not_ours(path: Path, why: str) -> NotThisVariant:
+    why = why.removeprefix(f"{path}: ")
+    return NotThisVariant(f"{path}: not a run file of this variant ({why}); left as it is (allowed: move or "
+                          "delete it, or sweep into another -o directory)")
+
+
 def _state(path: Path, cfg) -> str:
-    """missing | unreadable | fresh (no checkpoint) | complete | partial, for the run file of ``cfg``."""
+    """missing | fresh (no checkpoint) | complete | partial, for the run file of ``cfg``.
+
+    Raises
+    ------
+    NotThisVariant
+        For a file that school did not write for ``cfg``: not HDF5, another program's, unreadable,
+        or a run of another config.
+    """
     from ..io import checkpoint as ckpt
     from ..io.reader import open_run
 
@@ -51,19 +70,19 @@ def _state(path: Path, cfg) -> str:
         return "missing"
     try:
         run = open_run(path)
-    except SchoolError:
-        return "unreadable"
+    except SchoolError as exc:
+        raise _not_ours(path, str(exc).splitlines()[0]) from None
     with run:
         try:
             old = run.config
-        except SchoolError:
-            return "unreadable"
+        except SchoolError as exc:
+            raise _not_ours(path, f"its config cannot be read: {str(exc).splitlines()[0]}") from None
         a, b = _flat(old.model_dump(mode="json")), _flat(cfg.model_dump(mode="json"))
         if a != b:
             key = next(k for k in sorted(set(a) | set(b)) if a.get(k, "(none)") != b.get(k, "(none)"))
-            raise SchoolError(f"{path}: holds a run of another config ({key} = {a.get(key, '(none)')!r} in the file, "
-                              f"{b.get(key, '(none)')!r} in the sweep) (allowed: delete the file, or sweep into "
-                              "another -o directory)")
+            raise NotThisVariant(f"{path}: holds a run of another config ({key} = {a.get(key, '(none)')!r} in the "
+                                 f"file, {b.get(key, '(none)')!r} in the sweep) (allowed: delete the file, or sweep "
+                                 "into another -o directory)")
         st = run.status
         if st["closed_cleanly"] and st["stop_reason"] == "completed":
             return "complete"
@@ -72,19 +91,21 @@ def _state(path: Path, cfg) -> str:
         return "partial"
 
 
-def _simulate(path: Path, cfg) -> str:
+def _simulate(path: Path, cfg, name: str) -> str:
     """Bring the run file to completion; return what was done (ran | resumed | restarted | skipped)."""
+    from ..memory import check_memory
     from ..runner import run
 
     state = _state(path, cfg)
     if state == "complete":
         return "skipped"
+    check_memory(cfg, f"variant {name}")  # this worker's memory, before anything is allocated
     if state == "partial":
         summary = run(None, path, resume=True, progress=False)
         action = "resumed"
     else:
-        if state in ("unreadable", "fresh"):
-            path.unlink()  # killed before its first checkpoint: nothing to keep
+        if state == "fresh":
+            path.unlink()  # ours, killed before its first checkpoint: nothing to keep
         path.parent.mkdir(parents=True, exist_ok=True)
         summary = run(cfg, path, progress=False)
         action = "ran" if state == "missing" else "restarted"
@@ -139,9 +160,12 @@ def run_variant(spec: dict) -> dict:
         t0 = time.monotonic()
         try:
             cfg = parse_config(tomllib.loads(spec["config_text"]), file=f"variant {spec['name']}")
-            action = _simulate(path, cfg)
+            action = _simulate(path, cfg, spec["name"])
             wall = _record(path, spec, None if action == "skipped" else time.monotonic() - t0)
             row.update(status="complete", action=action, message="", wall_time=wall)
+        except NotThisVariant as exc:  # someone else's file: not even read for the summary
+            row.update(status="failed", message=" | ".join(str(exc).splitlines()), wall_time=time.monotonic() - t0)
+            return row
         except SchoolError as exc:
             row.update(status="failed", message=" | ".join(str(exc).splitlines()))
         except Exception as exc:  # noqa: BLE001 - one variant's bug must not stop the sweep

@@ -168,6 +168,13 @@ MALFORMED = [
     ("unknown obstacle key", _set(("world", "obstacles"), [{"radus": 1.0}]), "world.obstacles.0.radus",
      "did you mean 'radius'"),
     ("obstacle not a table", _set(("world", "obstacles"), [3]), "world.obstacles.0", 'kind = "sphere"'),
+    ("bounds beyond float32", _set(("world", "bounds"), {"min": [-1, -1, -1], "max": [1e39, 1, 1]}),
+     "world.bounds.max", "float32"),
+    ("obstacle beyond float32", _set(("world", "obstacles"), [{"center": [0, -1e39, 0], "radius": 1.0}]),
+     "world.obstacles.0.center", "float32"),
+    ("centre beyond float32", _set(("species", 0, "initial", "center"), [1e39, 0, 0]), "species.0.initial.center",
+     "|x| <= 1e+38"),
+    ("no fish at all", _set(("species", 0, "count"), 0), "species", "count >= 1 in at least one species"),
     ("shared rule at old and new key", _set(("behaviour",), {"reynolds": {"flee": {}}, "flee": {}}),
      "behaviour.reynolds.flee", "behaviour.flee"),
 ]

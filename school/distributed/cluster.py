@@ -151,11 +151,21 @@ def connect(scheduler: str | None = None, workers: int | None = None, tasks: int
     _check_workers(workers)
     if scheduler:
         probe(scheduler)
+        if security is None and _parse(scheduler)[0] == "tls":
+            import dask
+
+            if not dask.config.get("distributed.comm.tls.ca-file", None):
+                raise SchoolError(f"--scheduler {scheduler}: a tls:// scheduler needs TLS settings, and Dask's "
+                                  "config has none (allowed: --tls-ca-file, --tls-cert and --tls-key of school "
+                                  "sweep, or distributed.comm.tls in Dask's config)")
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT, security=security)
         except (OSError, TimeoutError, ValueError, TypeError) as exc:
             why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise SchoolError(f"--scheduler {scheduler}: cannot connect ({why}) (allowed: {ALLOWED})") from None
+        except Exception as exc:  # noqa: BLE001 - e.g. a web server: its reply read as Dask frames
+            raise SchoolError(f"--scheduler {scheduler}: something answers there, but not a Dask scheduler "
+                              f"({type(exc).__name__}) (allowed: {ALLOWED})") from None
         try:
             if workers:
                 try:

@@ -58,7 +58,7 @@ def abreast_width(sp: Species) -> float:
 # Nothing here builds every cell: a layout of radius 1e5 m has ~1e17 cells. Capacities are counted
 # per row of cells (a row's cells inside a sphere or disc are one run of indices, found from its
 # ends), and positions map N drawn indices to their cells. The counts, the order of the cells and
-# the draws are those of enumerating every cell, so a seed gives the same layout as before.
+# the draws are those of listing every cell, so a seed gives the layout that listing would give.
 
 EXACT_ROWS = 1 << 18   # rows of a sphere or disc counted one by one; beyond, a lower bound (see _ball_bound)
 MAX_CELLS = 2**62      # larger cell counts are reported as this (int64 indices end near 2**63)
@@ -155,25 +155,25 @@ def _ball_bound(sp: Species) -> int:
 
 def _grid_axes(sp: Species) -> list[int]:
     """Lattice points per axis of a grid (Python ints)."""
-    ini = sp.initial
-    return [math.floor(s / ini.spacing + 1e-9) + 1 for s in ini.size]
+    step = sp.initial.spacing
+    return [min(math.floor(s / step + 1e-9), MAX_CELLS) + 1 if s / step < MAX_CELLS else MAX_CELLS + 1
+            for s in sp.initial.size]
 
 
 def _grid_points(sp: Species, N: int) -> np.ndarray:
     """The ``N`` lattice points (N,3) of ``spacing`` inside ``size`` nearest the centre, nearest first (ties
     in lattice order), from a cube around the centre grown until it surely holds them."""
-    ini = sp.initial
     n = _grid_axes(sp)
-    sp_ = ini.spacing
-    h = sp_ * ((3.0 * N / (4.0 * math.pi)) ** (1.0 / 3.0) + 2.0)
+    step = sp.initial.spacing
+    h = step * ((3.0 * N / (4.0 * math.pi)) ** (1.0 / 3.0) + 2.0)
     while True:
         axes, whole = [], True
         for k in n:
             mid = 0.5 * (k - 1)
-            a = max(0, math.floor(mid - h / sp_) - 1)
-            b = min(k, math.ceil(mid + h / sp_) + 2)
+            a = max(0, math.floor(mid - h / step) - 1)
+            b = min(k, math.ceil(mid + h / step) + 2)
             whole &= a == 0 and b == k
-            axes.append((np.arange(a, b) - mid) * sp_)
+            axes.append((np.arange(a, b) - mid) * step)
         g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
         d2 = np.einsum("ij,ij->i", g, g)
         # every point within h·(1 - 1e-9) of the centre is in the cube: if N are, the N nearest are too
@@ -218,7 +218,7 @@ def _pick_box(sp: Species, N: int, rng: np.random.Generator) -> tuple[np.ndarray
 def _pick_round(sp: Species, N: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Centres (N,3) of N distinct cells of a sphere or disc, drawn uniformly, and the cell sizes (3,)."""
     rows = _rows(sp)
-    n, c, box, r2 = _round(sp)
+    _, c, box, r2 = _round(sp)
     ax = 1 if sp.initial.layout == "disc" else 2
     if rows is not None:  # the k-th cell inside, in lattice order, as if every cell were listed
         ij, lo, hi = rows

@@ -377,7 +377,7 @@ def test_sweep_leaves_files_it_did_not_write_untouched(tmp_path):
 def test_second_sweep_into_one_out_dir_refused_at_once(tmp_path):
     """While a sweep writes OUT_DIR, a second sweep into it is refused at once, naming the directory
     and the first sweep's process, before it starts a cluster; the first goes on."""
-    sweep = _sweep(tmp_path, duration=30.0, seeds=(1,))
+    sweep = _sweep(tmp_path, duration=3600.0, seeds=(1,))  # runs until killed
     out = tmp_path / "out"
     first = subprocess.Popen([str(SCHOOL), "sweep", str(sweep), "-o", str(out), "--workers", "1", "--no-progress"],
                              env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

@@ -108,18 +108,19 @@ class Driver(Controls):
         self._threads = kernel_threads(sum(int(g.n) for g in self.world.groups))
         self.sim = self.world.sim
         groups = self.world.groups
-        swimmers = [g for g in groups if g.kind == SWIMMER]
+        live = [g for g in groups if g.n > 0]  # a species of count 0 has no fish to drive
+        swimmers = [g for g in live if g.kind == SWIMMER]
         if species is None:
             if not swimmers:
                 raise SchoolError(f"{where}: species: no swimmer to drive (allowed: a species with body = "
                                   "\"swimmer\" and count >= 1)")
             self.group = swimmers[0]
         else:
-            names = [g.name for g in groups]
+            names = [g.name for g in live]
             if species not in names:
                 raise SchoolError(f"{where}: --species: no species {species!r} with fish "
                                   f"(allowed: {', '.join(g.name for g in swimmers)})")
-            self.group = groups[names.index(species)]
+            self.group = live[names.index(species)]
             if self.group not in swimmers:
                 raise SchoolError(f"{where}: --species: {species!r} are point agents, which have no body to drive "
                                   f"(allowed: {', '.join(g.name for g in swimmers) or 'a swimmer species'})")

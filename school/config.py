@@ -39,7 +39,7 @@ from .errors import SchoolError, UnstableSettingError
 from .layout import layout_capacity
 from .simulation import max_dt
 from .species import Body, Strict
-from .world import OBSTACLE_KINDS, Obstacle, Vec3, World
+from .world import OBSTACLE_KINDS, Obstacle, Vec3, World, check_point
 
 LAYOUTS = ("line", "grid", "box", "sphere", "disc")
 COMMANDS = ("steady", "turn", "rapid_start", "climb")
@@ -70,6 +70,11 @@ class Initial(Strict):
     spacing: float = Field(0.5, gt=0.0, le=1.0e4, description="m, for line and grid")
     heading: Any = Field((1.0, 0.0, 0.0), description='[x, y, z] or "random"')
     speed: float = Field(0.0, ge=0.0, le=100.0, description="m/s")
+
+    @field_validator("center")
+    @classmethod
+    def _center(cls, v):
+        return check_point(v)
 
     @field_validator("size")
     @classmethod
@@ -502,6 +507,9 @@ def _cross_checks(cfg: Scenario, file: str) -> list[str]:
             f"(allowed: <= {1.0 / sim.dt:g})"
         )
     names = [s.name for s in cfg.species]
+    if cfg.n_fish == 0:
+        out.append(f"{file}: species: every species has count = 0, so the scene has no fish "
+                   "(allowed: count >= 1 in at least one species)")
     for i, s in enumerate(cfg.species):
         if names.index(s.name) != i:
             out.append(f"{file}: species.{i}.name: {s.name!r} is used by species {names.index(s.name)} (allowed: a new name)")
@@ -652,8 +660,9 @@ def read_toml(path: str | Path, what: str = "a TOML scenario file", docs: str = 
         raise SchoolError(f"{p}: (syntax): {exc} (allowed: TOML, see {docs})") from None
 
 
-def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None) -> Scenario:
-    """Load, override and validate a scenario file.
+def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), seed: int | None = None,
+                memory: bool = True) -> Scenario:
+    """Load, override and validate a scenario file, and check that this machine can run it.
 
     Parameters
     ----------
@@ -663,6 +672,9 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), s
         ``--set`` items, ``dotted.key=value``.
     seed : int, optional
         Replaces ``simulation.seed`` (the ``--seed`` option).
+    memory : bool
+        Refuse a scenario whose memory estimate (:func:`school.memory.check_memory`) is more than
+        this process may allocate.
 
     Returns
     -------
@@ -679,7 +691,12 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = (), s
         sim = data.setdefault("simulation", {})
         if isinstance(sim, dict):
             sim["seed"] = seed
-    return parse_config(data, file=str(path))
+    cfg = parse_config(data, file=str(path))
+    if memory:
+        from .memory import check_memory
+
+        check_memory(cfg, str(path))
+    return cfg
 
 
 __all__ = [

@@ -13,7 +13,9 @@ Whole-array numpy, per group:
   refractory period → ``RAPID_START`` to the absolute yaw ``escape``, at an
   angle of ``escape_angle`` (90°–180°) from the threat, on the side away from
   it, in ``escape_away`` of the escapes; the rest at 30°–90° (Domenici et al.
-  2011, J Exp Biol 214:2463: "mostly 90°–180° from the stimulus").
+  2011, J Exp Biol 214:2463: "mostly 90°–180° from the stimulus");
+* a fish ``startled`` by a neighbour (a startle cascade) → the same ``RAPID_START``, away from
+  that neighbour.
 
 Per-fish variation of the preferred speed (so also of the tail-beat
 frequency the speed controller picks) lives in :class:`ArbiterState`, drawn
@@ -90,6 +92,7 @@ def arbitrate(
     can_startle: bool = True,
     steer_time: float = 0.1,
     turning: np.ndarray | None = None,
+    startled: np.ndarray | None = None,
 ) -> np.ndarray:
     """Write commands for the fish ``rows`` of a group; return who rapid-starts.
 
@@ -109,6 +112,9 @@ def arbitrate(
     steer_time : s, used when ``cfg.steer_time`` is None (the behaviour period).
     turning : (K,) bool, fish now in a turn: they get ``TURN`` whatever the error, which
         retargets the turn (a ``STEADY`` would be ignored until it ends).
+    startled : (K,) bool, fish startled by a neighbour (a cascade): they rapid-start whatever the
+        threat's distance, outside the refractory period, away from ``threat_yaw`` (the engine
+        points it at the startled neighbour).
 
     Returns
     -------
@@ -132,8 +138,10 @@ def arbitrate(
     escape = commands.escape[rows].copy()
 
     rapid = np.zeros(rows.shape[0], bool)
-    if can_startle and threat_dist is not None:
-        rapid = (threat_dist < cfg.startle * length) & (time - state.last_escape[rows] >= cfg.refractory)
+    if can_startle and (threat_dist is not None or startled is not None):
+        near = threat_dist < cfg.startle * length if threat_dist is not None else rapid
+        rapid = (near | startled) if startled is not None else near
+        rapid &= time - state.last_escape[rows] >= cfg.refractory
         if rapid.any():
             u = uniforms[rapid]
             escape[rapid] = escape_yaw(yaw[rapid], threat_yaw[rapid], u[:, 0], u[:, 1], cfg)

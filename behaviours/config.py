@@ -53,12 +53,20 @@ BL = Annotated[float, Field(gt=0.0, description="BL")]
 # --------------------------------------------------------------------------- rules of both models
 
 class Flee(Strict):
-    """Steer away from predators within ``radius``; stronger when close and approaching."""
+    """Steer away from predators within ``radius``; stronger when close and approaching.
+
+    ``cascade`` > 0 adds startle cascades (Rosenthal et al. 2015, PNAS 112:4690): a fish that sees a
+    neighbour start an escape startles at the next update with probability
+    ``cascade · exp(−d/cascade_distance) · (1 + cos φ)/2`` per startled neighbour (d in BL, φ the
+    neighbour's angle from its heading; the blind sector sees none).
+    """
 
     weight: Weight = 4.0
     radius: float = Field(8.0, gt=0.0, description="BL, detection radius")
     approach_gain: float = Field(1.0, ge=0.0, description="extra strength per cruise speed of closing speed")
     rear_detection: float = Field(0.5, gt=0.0, le=1.0, description="share of the radius for a predator in the blind sector")
+    cascade: float = Field(0.0, ge=0.0, le=1.0, description="startle cascade: probability that a fish startles when a neighbour it sees, close and dead ahead, startles (0: off)")
+    cascade_distance: float = Field(2.0, gt=0.0, description="BL over which that probability falls by 1/e with the neighbour's distance")
 
 
 class Obstacles(Strict):

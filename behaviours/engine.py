@@ -27,7 +27,9 @@ called directly at any rate.
 
 Events: the bodies (swimmers and point agents) report the turns and rapid
 starts they begin in ``event_kind``; the engine returns only what no body
-sees, the captures.
+sees: the captures, and with ``flee.cascade`` > 0 the startles passed on from
+a neighbour (``startle``, value = the source fish), one update (one reaction
+time) after the source's own rapid start.
 
 Randomness: every draw comes from the Generator passed in, outside kernels,
 in a fixed order (groups in the order given), so a seed repeats a run
@@ -44,7 +46,7 @@ import numpy as np
 from school.commands import RAPID_START, STEADY, TURN
 from school.errors import SchoolError
 from school.group import POINT, SWIMMER
-from school.vocabulary import EVENT_CAPTURE
+from school.vocabulary import EVENT_CAPTURE, EVENT_STARTLE
 from school.timing import NULL_TIMER
 from school.world import World
 
@@ -54,7 +56,7 @@ from .couzin import couzin_direction
 from .neighbours import neighbours
 from .predators import PredatorState, captures, choose_targets, pursue, snout
 from .reynolds import prioritised_sum, reynolds_steering
-from .rules import RULES, RuleContext, perceived_threat
+from .rules import RULES, RuleContext, cascade_kernel, perceived_threat
 
 __all__ = ["Behaviour", "Events"]
 
@@ -63,7 +65,7 @@ __all__ = ["Behaviour", "Events"]
 class Events:
     """Events of one update, shapes (E,). ``species`` indexes the groups list
     as passed; ``kind`` is a code of :data:`school.vocabulary.EVENT_NAMES`; ``value``: commanded
-    turn (rad), escape yaw (rad) or the capturing predator's index."""
+    turn (rad), escape yaw (rad), the capturing predator's index or the startle's source fish."""
 
     time: np.ndarray = field(default_factory=lambda: np.zeros(0))
     species: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
@@ -98,6 +100,11 @@ class _GroupState:
     goal_target: np.ndarray
     wander: np.ndarray
     predator: Optional[PredatorState] = None
+    startled: Optional[np.ndarray] = None  # (N,) bool: rapid-started at the last update (cascade sources)
+
+    def __post_init__(self):
+        if self.startled is None:
+            self.startled = np.zeros(self.goal_target.shape[0], bool)
 
 
 def _smooth_vel(g, rows):
@@ -282,6 +289,7 @@ class Behaviour:
         wander_noise = rng.standard_normal((n, 3))
         couzin_noise = rng.standard_normal((n, 3))
         uniforms = rng.uniform(0.0, 1.0, (n, 2))
+        cascade_u = rng.uniform(0.0, 1.0, n) if cfg.flee.cascade > 0.0 else None  # only then: old runs repeat
         rows = np.flatnonzero(g.alive)
         self._dead(g)
         if rows.shape[0] == 0:
@@ -311,9 +319,38 @@ class Behaviour:
             threat_dist, which = perceived_threat(pos, head, pred_pos, cos_half, cfg.flee.rear_detection)
             to = pred_pos[np.maximum(which, 0)] - pos
             threat_yaw = np.arctan2(to[:, 1], to[:, 0])
+        source = self._cascade(cfg, st, rows, pos, head, L, nbr, cascade_u, threat_dist, threat_yaw)
         speed_range = (cruise, cruise) if g.kind == POINT else (cfg.arbiter.min_speed * L, cfg.arbiter.max_speed * L)
-        self._arbitrate(g, rows, desired, cfg, st, time, events, k, threat_dist, threat_yaw,
-                        uniforms[rows], speed_range=speed_range)
+        rapid = self._arbitrate(g, rows, desired, cfg, st, time, events, k, threat_dist, threat_yaw,
+                                uniforms[rows], speed_range=speed_range,
+                                startled=None if source is None else source >= 0)
+        if source is not None:
+            passed = rapid & (source >= 0)
+            if passed.any():
+                events.append(Events.of(time, k, rows[passed], EVENT_STARTLE, rows[source[passed]]))
+        st.startled[:] = False
+        st.startled[rows[rapid]] = True
+
+    @staticmethod
+    def _cascade(cfg, st, rows, pos, head, L, nbr, u, threat_dist, threat_yaw):
+        """Startle cascade: per live fish the row of the neighbour whose startle it takes up (−1: none),
+        or None when the option is off. A fish the predator startles anyway keeps the predator as its
+        threat; the others get the source's direction as ``threat_yaw`` (in place), so they escape away
+        from it."""
+        if u is None:
+            return None
+        source = np.empty(rows.shape[0], np.int64)
+        cascade_kernel(pos, head, L, nbr.index, nbr.count, st.startled[rows], cfg.flee.cascade,
+                       cfg.flee.cascade_distance, u[rows], source)
+        if threat_dist is None:
+            return np.full(rows.shape[0], -1)  # no predator, no threat_yaw to point: nothing passes on
+        own = threat_dist < cfg.arbiter.startle * L
+        source[own] = -1
+        took = source >= 0
+        if took.any():
+            to = pos[source[took]] - pos[took]
+            threat_yaw[took] = np.arctan2(to[:, 1], to[:, 0])
+        return source
 
     @staticmethod
     def _couzin_desired(ctx, cfg, noise, dt) -> np.ndarray:
@@ -331,16 +368,19 @@ class Behaviour:
 
     # ----------------------------------------------------------------- helpers
     def _arbitrate(self, g, rows, desired, cfg, st, time, events, k, threat_dist=None, threat_yaw=None,
-                   uniforms=None, speed_range=None):
+                   uniforms=None, speed_range=None, startled=None) -> np.ndarray:
+        """The arbiter on ``rows`` of ``g``; returns who rapid-starts (K,) bool."""
         point = g.kind == POINT
         acfg = cfg.arbiter.model_copy(update={"turn_threshold": 0.0}) if point else cfg.arbiter
         with self.timer("arbiter"):
-            arbitrate(g.commands, rows, g.yaw[rows], desired, g.length[rows], acfg, st.arbiter, time,
-                      threat_dist, threat_yaw, uniforms, speed_range=speed_range,
-                      can_startle=g.role != "predator", steer_time=self.period if cfg.model == "couzin" else 0.5,
-                      turning=None if point else np.asarray(g.mode)[rows] == TURN)
+            rapid = arbitrate(g.commands, rows, g.yaw[rows], desired, g.length[rows], acfg, st.arbiter, time,
+                              threat_dist, threat_yaw, uniforms, speed_range=speed_range,
+                              can_startle=g.role != "predator",
+                              steer_time=self.period if cfg.model == "couzin" else 0.5,
+                              turning=None if point else np.asarray(g.mode)[rows] == TURN, startled=startled)
         if point:  # a point agent's turn ends on its target heading; a bias would carry it past
             g.commands.bias[rows] = 0.0
+        return rapid
 
     @staticmethod
     def _dead(g):
@@ -365,6 +405,8 @@ class Behaviour:
             d[f"{name}/gait_factor"] = a.gait_factor.copy()
             d[f"{name}/goal_target"] = s.goal_target.astype(np.float64)
             d[f"{name}/wander"] = s.wander.copy()
+            if self.config_for(name).flee.cascade > 0.0:  # only then: checkpoints of other runs keep their keys
+                d[f"{name}/startled"] = s.startled.astype(np.float64)
             if s.predator is not None:
                 d[f"{name}/sprint_start"] = s.predator.sprint_start.copy()
                 d[f"{name}/rest_until"] = s.predator.rest_until.copy()
@@ -383,6 +425,7 @@ class Behaviour:
             pred = None
             if f"{name}/sprint_start" in d:
                 pred = PredatorState(g("sprint_start"), g("rest_until"), g("last_capture"))
+            startled = g("startled").astype(bool) if f"{name}/startled" in d else None
             self._state[name] = _GroupState(
                 ArbiterState(g("last_escape"), g("speed_factor"), g("gait_factor")),
-                g("goal_target").astype(np.int64), g("wander"), pred)
+                g("goal_target").astype(np.int64), g("wander"), pred, startled)

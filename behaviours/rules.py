@@ -25,7 +25,7 @@ from .neighbours import NeighbourList
 
 __all__ = [
     "RuleContext", "Rule", "RULES", "register", "offset",
-    "separation_kernel", "alignment_kernel", "cohesion_kernel", "flee_kernel", "perceived_threat",
+    "separation_kernel", "alignment_kernel", "cohesion_kernel", "flee_kernel", "perceived_threat", "cascade_kernel",
     "sphere_kernel", "wall_kernel", "containment_kernel", "goal_kernel", "wander_update", "cruise_kernel",
 ]
 
@@ -224,6 +224,40 @@ def flee_kernel(pos, vel, heading, length, pred_pos, pred_vel, radius, cos_half,
         out[i, 0] += gain[i] * ax
         out[i, 1] += gain[i] * ay
         out[i, 2] += gain[i] * az
+
+
+@njit(cache=True, parallel=True)
+def cascade_kernel(pos, heading, length, index, count, source, p0, scale, u, out):
+    """Startle cascade (Rosenthal et al. 2015, PNAS 112:4690): who startles because a neighbour did.
+
+    Each startled neighbour j that fish i sees (its visible neighbour list) startles it with
+    probability p_ij = p0·exp(−d_ij/(scale·L_i))·(1 + cos φ_ij)/2, φ_ij the angle of j from i's
+    heading (a neighbour ahead fills more of the view); i startles when u_i < 1 − Π(1 − p_ij).
+    pos, heading (N, 3); length (N,) m; index, count: neighbour lists; source (N,) bool, the fish
+    startled at the last update; u (N,) uniforms on [0, 1). Writes out (N,) int: the source j of
+    the most likely trigger, or −1 (no startle; sources themselves never).
+    """
+    for i in prange(pos.shape[0]):
+        out[i] = -1
+        if source[i]:
+            continue
+        keep = 1.0
+        best = 0.0
+        arg = -1
+        for k in range(count[i]):
+            j = index[i, k]
+            if not source[j]:
+                continue
+            dx, dy, dz = offset(pos, j, pos, i)
+            d = np.sqrt(dx * dx + dy * dy + dz * dz)
+            c = 1.0 if d == 0.0 else (heading[i, 0] * dx + heading[i, 1] * dy + heading[i, 2] * dz) / d
+            p = p0 * np.exp(-d / (scale * length[i])) * 0.5 * (1.0 + c)
+            keep *= 1.0 - p
+            if p > best:
+                best = p
+                arg = j
+        if arg >= 0 and u[i] < 1.0 - keep:
+            out[i] = arg
 
 
 # --------------------------------------------------------------------------- world

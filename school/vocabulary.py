@@ -10,7 +10,10 @@ Who emits which event:
 - ``turn_start`` and ``rapid_start``: the bodies, in the step a manoeuvre
   begins (:mod:`school.controllers` for swimmers, :mod:`school.points` for
   point agents), value = the commanded turn or the escape yaw, rad;
-- ``capture``: the behaviour engine's predators, value = the predator's index.
+- ``capture``: the behaviour engine's predators, value = the predator's index;
+- ``startle``: the behaviour engine, when a fish startles because a neighbour it sees startled
+  (a startle cascade, Rosenthal et al. 2015, PNAS 112:4690), value = the source fish's index
+  (same species); the fish's own ``rapid_start`` follows from its body.
 """
 
 from __future__ import annotations
@@ -18,13 +21,13 @@ from __future__ import annotations
 MODE_NAMES = ("steady", "turn", "rapid_start")
 STEADY, TURN, RAPID_START = 0, 1, 2
 
-EVENT_NAMES = ("turn_start", "rapid_start", "capture")
+EVENT_NAMES = ("turn_start", "rapid_start", "capture", "startle")
 EVENT_NONE = -1  # no event this step (the bodies' ``event_kind`` default)
-EVENT_TURN, EVENT_RAPID, EVENT_CAPTURE = 0, 1, 2
+EVENT_TURN, EVENT_RAPID, EVENT_CAPTURE, EVENT_STARTLE = 0, 1, 2, 3
 
 assert MODE_NAMES[STEADY] == "steady" and MODE_NAMES[TURN] == "turn" and MODE_NAMES[RAPID_START] == "rapid_start"
 assert EVENT_NAMES[EVENT_TURN] == "turn_start" and EVENT_NAMES[EVENT_RAPID] == "rapid_start"
-assert EVENT_NAMES[EVENT_CAPTURE] == "capture"
+assert EVENT_NAMES[EVENT_CAPTURE] == "capture" and EVENT_NAMES[EVENT_STARTLE] == "startle"
 
 __all__ = ["MODE_NAMES", "STEADY", "TURN", "RAPID_START", "EVENT_NAMES", "EVENT_NONE", "EVENT_TURN", "EVENT_RAPID",
-           "EVENT_CAPTURE"]
+           "EVENT_CAPTURE", "EVENT_STARTLE"]

@@ -228,3 +228,236 @@ def rapid_start(angle: float, frequency: float = 3.0, length: float = 0.3, dt: f
     yaw_end = beat_mean(tr.yaw, dt, max(f_end, frequency))
     return RapidStart(float(accel[: k_at + 1].max()), float(speed[k_at]), float(stage_time), yaw_end - yaw0,
                       float(np.abs(rate[: k_at + 1]).max()), tr.max_joint, tr)
+
+
+# --------------------------------------------------------------------------- escapes and school patterns
+# Functions over sampled arrays (a run file's frames or a test's samples): times (T,) s, positions
+# (T, N, 3) m of the prey, (T, 3) m of one predator, alive (T, N) bool. Metres and seconds in, and out.
+
+def _at(times: np.ndarray, t: float) -> int:
+    """Index of the sample nearest to ``t`` s."""
+    return int(np.clip(np.searchsorted(times, t - 1e-9), 0, len(times) - 1))
+
+
+def escape_angles(times, position, threat, event_time, event_fish, delay: float = 0.3,
+                  window: float = 0.1) -> np.ndarray:
+    """Realised escape direction of rapid starts, from the motion (Domenici et al. 2011, J Exp Biol 214:2463).
+
+    For each start (fish i at time t): the direction of travel of i over ``window`` s centred
+    ``delay`` s later (its centre-of-mass displacement, horizontal, which averages out the tail
+    beat), against the direction from i to the threat at t.
+
+    Parameters
+    ----------
+    times : (T,) s.   position : (T, N, 3) m.   threat : (T, 3) m, the predator's position.
+    event_time, event_fish : (E,) the starts.   delay, window : s.
+
+    Returns
+    -------
+    (E',) deg in [0, 180]: 180 straight away from the threat, 0 straight at it. Starts too close to
+    the end of the samples are left out.
+    """
+    times, position, threat = np.asarray(times), np.asarray(position), np.asarray(threat)
+    t = np.asarray(event_time, float)
+    fish = np.asarray(event_fish, int)
+    keep = t + delay + 0.5 * window <= times[-1] + 1e-9
+    t, fish = t[keep], fish[keep]
+    k0 = np.searchsorted(times, t - 1e-9).clip(0, len(times) - 1)
+    ka = np.searchsorted(times, t + delay - 0.5 * window - 1e-9).clip(0, len(times) - 1)
+    kb = np.searchsorted(times, t + delay + 0.5 * window - 1e-9).clip(0, len(times) - 1)
+    kb = np.maximum(kb, ka + 1).clip(max=len(times) - 1)
+    move = position[kb, fish, :2] - position[ka, fish, :2]
+    to = threat[k0, :2] - position[k0, fish, :2]
+    cos = np.einsum("ek,ek->e", move, to) / np.maximum(np.linalg.norm(move, axis=1) * np.linalg.norm(to, axis=1),
+                                                       1e-12)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def attack_times(times, position, threat, alive=None, reach: float = 1.0, quiet: float = 1.0) -> np.ndarray:
+    """Onsets of the predator's attacks, s: the moments its nearest live prey comes within ``reach`` m
+    after at least ``quiet`` s farther. From the motion alone, so a run and its control without flee
+    give the same onsets while they are the same run."""
+    times = np.asarray(times)
+    close = _nearest(position, threat, alive) < reach
+    ks = np.flatnonzero(close)
+    if not ks.size:
+        return np.zeros(0)
+    # an onset: a close sample whose previous close sample is at least `quiet` s earlier
+    gap = np.diff(times[ks], prepend=-np.inf)
+    return times[ks[gap >= quiet]].astype(float)
+
+
+def _nearest(position, threat, alive=None):
+    """Distance (T,) m from the threat to its nearest live prey."""
+    d = np.linalg.norm(np.asarray(position) - np.asarray(threat)[:, None, :], axis=2)
+    if alive is not None:
+        d = np.where(alive, d, np.inf)
+    return d.min(axis=1)
+
+
+def flash_expansion(times, position, threat, t_attack: float, radius: float, window: float = 0.5,
+                    alive=None) -> float:
+    """Peak outward speed, m/s, of the prey around an attack point (flash expansion, Partridge 1982).
+
+    The prey within ``radius`` m of the predator at ``t_attack`` are followed for ``window`` s;
+    at each sample their velocity relative to their own mean velocity (the school's drift removed) is
+    projected on the direction away from the attack point (the predator at ``t_attack``), and
+    averaged over them. Returns the largest such mean: a burst outward is a positive peak, a school
+    that swims on as one stays near 0. NaN with fewer than 3 prey around.
+    """
+    times, position = np.asarray(times), np.asarray(position)
+    k0 = _at(times, t_attack)
+    k1 = _at(times, t_attack + window)
+    centre = np.asarray(threat)[k0]
+    near = np.linalg.norm(position[k0] - centre, axis=1) < radius
+    if alive is not None:
+        near &= np.asarray(alive)[k0]
+    if near.sum() < 3 or k1 <= k0:
+        return float("nan")
+    p = position[k0:k1 + 1, near]                                 # (K, n, 3)
+    v = np.gradient(p, times[k0:k1 + 1], axis=0)
+    v -= v.mean(axis=1, keepdims=True)
+    out = p - centre
+    out /= np.maximum(np.linalg.norm(out, axis=2, keepdims=True), 1e-12)
+    return float(np.einsum("knj,knj->kn", v, out).mean(axis=1).max())
+
+
+def local_density(points, centres, radius: float) -> np.ndarray:
+    """Number of ``points`` (N, 3) within ``radius`` m of each of ``centres`` (C, 3), per m³ (C,)."""
+    from scipy.spatial import cKDTree
+
+    counts = np.array([len(r) for r in cKDTree(points).query_ball_point(centres, radius)], float)
+    return counts / (4.0 / 3.0 * np.pi * radius**3)
+
+
+def vacuole(times, position, threat, radius: float, alive=None, around: float | None = None
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """The school's gap around the predator (a vacuole, Pitcher & Parrish 1993), per sample.
+
+    Returns
+    -------
+    ratio : (T,) density of prey within ``radius`` m of the predator over the school's own density
+        (the mean density within ``radius`` around each prey, itself left out); 0 is an empty gap,
+        about 1 a predator swimming among the prey unnoticed.
+    inside : (T,) bool, the predator is inside the school: prey on every side of it within
+        ``around`` m (default 3·``radius``; in each of the four horizontal quadrants around it).
+    """
+    around = 3.0 * radius if around is None else around
+    T = len(times)
+    ratio = np.full(T, np.nan)
+    inside = np.zeros(T, bool)
+    for k in range(T):  # one cKDTree per sample; vectorised over the fish
+        p = np.asarray(position[k])
+        if alive is not None:
+            p = p[np.asarray(alive[k], bool)]
+        c = np.asarray(threat[k])[None, :]
+        school = local_density(p, p, radius) - 1.0 / (4.0 / 3.0 * np.pi * radius**3)
+        ratio[k] = local_density(p, c, radius)[0] / max(school.mean(), 1e-12)
+        r = p[:, :2] - c[0, :2]
+        ring = np.linalg.norm(p - c, axis=1) < around
+        quad = (r[ring, 0] >= 0).astype(int) * 2 + (r[ring, 1] >= 0).astype(int)
+        inside[k] = np.unique(quad).size == 4
+    return ratio, inside
+
+
+def vacuole_time(times, ratio, inside, threat, below: float = 0.35) -> tuple[float, float]:
+    """Longest stretch in which the predator is inside the school with a gap around it (``ratio``
+    below ``below``): its duration, s, and how far the predator moved meanwhile, m (a vacuole
+    travels with the predator, Pitcher & Parrish 1993)."""
+    gap = inside & (ratio < below)
+    best, travel, k = 0.0, 0.0, 0
+    while k < len(times):
+        if gap[k]:
+            j = k
+            while j + 1 < len(times) and gap[j + 1]:
+                j += 1
+            if times[j] - times[k] > best:
+                best = float(times[j] - times[k])
+                travel = float(np.linalg.norm(np.asarray(threat[j]) - np.asarray(threat[k])))
+            k = j + 1
+        else:
+            k += 1
+    return best, travel
+
+
+def fountain(times, position, threat, threat_heading, width: float, ahead: float, alive=None,
+             rejoin: float | None = None, empty: float = 0.5, least: int = 3) -> tuple[float, float]:
+    """Split and re-join times of a fountain (Hall, Wardle & MacLennan 1986), s, or NaN.
+
+    In the predator's frame (along its horizontal heading: forward offset a, lateral offset l),
+    the corridor of its path is |l| < ``width``, |a| < ``ahead`` and the flanks beside it
+    ``width`` ≤ |l| < 3·``width``, |a| < ``ahead``. The school **splits** at the first sample at
+    which both flanks hold at least ``least`` prey while the corridor's density is below ``empty``
+    times the flanks' (prey part to the sides instead of passing through); it **re-joins** at the
+    first later sample at which the fish that were on the two flanks at the split have closed up
+    again behind the predator (a < 0): the nearest pair across the flanks within ``rejoin`` m
+    (default 2·``width``). A predator ploughing through prey that do not part has a corridor as
+    dense as its flanks, and no split.
+
+    Parameters
+    ----------
+    times : (T,) s.   position : (T, N, 3) m.   threat, threat_heading : (T, 3).
+    width, ahead, rejoin : m.   alive : (T, N) bool.
+    """
+    rejoin = 2.0 * width if rejoin is None else rejoin
+    times = np.asarray(times)
+    split_k, left, right = None, None, None
+    for k in range(len(times)):  # samples; whole-array over the fish
+        p = np.asarray(position[k])
+        live = np.ones(p.shape[0], bool) if alive is None else np.asarray(alive[k], bool)
+        h = np.asarray(threat_heading[k])[:2]
+        h = h / max(np.linalg.norm(h), 1e-12)
+        r = p[:, :2] - np.asarray(threat[k])[:2]
+        a = r @ h
+        lat = r @ np.array([-h[1], h[0]])
+        if split_k is None:
+            near = live & (np.abs(a) < ahead)
+            corridor = near & (np.abs(lat) < width)
+            flank = near & (np.abs(lat) >= width) & (np.abs(lat) < 3 * width)
+            fl, fr = flank & (lat > 0), flank & (lat < 0)
+            # corridor 2·width wide, flanks 4·width together
+            if fl.sum() >= least and fr.sum() >= least and corridor.sum() / 2.0 < empty * flank.sum() / 4.0:
+                split_k, left, right = k, np.flatnonzero(fl), np.flatnonzero(fr)
+            continue
+        lb = left[live[left] & (a[left] < 0)]
+        rb = right[live[right] & (a[right] < 0)]
+        if lb.size and rb.size:
+            gap = np.linalg.norm(p[lb][:, None, :] - p[rb][None, :, :], axis=2).min()
+            if gap < rejoin:
+                return float(times[split_k]), float(times[k])
+    return (float(times[split_k]) if split_k is not None else float("nan")), float("nan")
+
+
+def cascade_sizes(time, fish, kind, value, species=None, which: int = 0, window: float = 2.0) -> np.ndarray:
+    """Sizes of startle cascades (Rosenthal et al. 2015, PNAS 112:4690), one per first startle.
+
+    A cascade starts with a rapid start not passed on by a neighbour (a fish that saw the
+    predator) and grows by every ``startle`` event whose source belongs to it (the source's latest
+    start within ``window`` s before). Size = 1 + the fish it set off, directly or down the chain.
+
+    Parameters
+    ----------
+    time, fish, kind, value : (E,) the run's events (kind codes of school.vocabulary).
+    species : (E,) species index, or None for one species; ``which`` picks the species.
+    """
+    from .vocabulary import EVENT_RAPID, EVENT_STARTLE
+
+    time, fish, kind, value = (np.asarray(x) for x in (time, fish, kind, value))
+    mine = np.ones(time.shape[0], bool) if species is None else np.asarray(species) == which
+    st = mine & (kind == EVENT_STARTLE)
+    rs = mine & (kind == EVENT_RAPID)
+    passed = {(round(float(t), 6), int(f)) for t, f in zip(time[st], fish[st])}
+    order = np.argsort(time, kind="stable")
+    latest: dict[int, tuple[float, int]] = {}  # fish -> (time of its start, cascade id)
+    sizes: list[int] = []
+    for e in order:  # events in time order; a cascade id per root
+        t, f = float(time[e]), int(fish[e])
+        if rs[e] and (round(t, 6), f) not in passed:
+            latest[f] = (t, len(sizes))
+            sizes.append(1)
+        elif st[e]:
+            src = latest.get(int(value[e]))
+            if src is not None and t - src[0] <= window:
+                sizes[src[1]] += 1
+                latest[f] = (t, src[1])
+    return np.array(sizes, int)

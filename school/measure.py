@@ -433,7 +433,8 @@ def cascade_sizes(time, fish, kind, value, species=None, which: int = 0, window:
 
     A cascade starts with a rapid start not passed on by a neighbour (a fish that saw the
     predator) and grows by every ``startle`` event whose source belongs to it (the source's latest
-    start within ``window`` s before). Size = 1 + the fish it set off, directly or down the chain.
+    start within ``window`` s before; a startle without one starts a cascade of its own). Size = 1 +
+    the fish it set off, directly or down the chain.
 
     Parameters
     ----------
@@ -460,4 +461,7 @@ def cascade_sizes(time, fish, kind, value, species=None, which: int = 0, window:
             if src is not None and t - src[0] <= window:
                 sizes[src[1]] += 1
                 latest[f] = (t, src[1])
+            else:  # its source's start is not on record (or too old): a cascade of its own
+                latest[f] = (t, len(sizes))
+                sizes.append(1)
     return np.array(sizes, int)

@@ -25,9 +25,13 @@ angular part as zero; the neglected remainder is second order in the bend
 (a "falling cat" reorientation that no fluid-free fish could use anyway).
 So without water a fish neither moves nor turns, whatever its shape does.
 
-Positions move with the velocities of the step before (explicit Euler); the
-fluid forces are explicit, the inertia implicit. The stable step is bounded
-by :func:`max_dt`.
+Positions move with the velocities of the step before (explicit Euler). The
+fluid forces are semi-implicit: linearised about the old velocities, their
+damping −D·q (D = −∂f/∂q, from ∂(k|v|v)/∂v = 2k|v|) joins the added mass in
+the same solve, so quadratic drag and fin terms need no step bound for
+stability. A guard still scales the impulses in states past
+``CAP_LAMBDA_DT`` and counts each step it does so, per fish. The step is
+bounded for accuracy by :func:`school.simulation.max_dt`.
 
 Motion is planar in the swimming plane: surge, sway and yaw. The plane is
 pitched by the fish's pitch angle about its lateral axis (no roll), so the
@@ -43,6 +47,11 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
+
+# The semi-implicit damping is stable at any λ·dt; past this the linearisation is no
+# longer trusted and the guard scales the step's fluid impulses (and counts it).
+# max_dt's pessimistic bound keeps λ·dt ≤ 25, so ordinary runs never reach it.
+CAP_LAMBDA_DT = 100.0
 
 
 class BodyConstants(NamedTuple):
@@ -81,7 +90,7 @@ def body_constants(body, tables) -> BodyConstants:
 
 
 class MotionState(namedtuple("MotionState", "shape shape_new shape_rate momentum spin q yaw pitch position velocity "
-                                           "heading backbone length")):
+                                           "heading backbone length capped")):
     """The arrays of a swimming group that :func:`advance` reads and writes (N fish, n segments).
 
     shape, shape_new (N, n+1, 2) m: body-frame control points at t and t+dt
@@ -90,7 +99,8 @@ class MotionState(namedtuple("MotionState", "shape shape_new shape_rate momentum
     spin (N,) kg·m²/s: total momentum G, K in the world plane.  q (N, 3):
     planar velocities (U_x, U_y m/s, Ω rad/s).  yaw, pitch (N,) rad.
     position, velocity, heading (N, 3).  backbone (N, n+1, 3) m, world, output.
-    length (N,) m.  Field names are those of :class:`school.simulation.Group`.
+    length (N,) m.  capped (N,) int64: steps in which the guard of
+    :func:`_momentum_and_pose` scaled the fluid impulses (counted up).  Field names are those of :class:`school.simulation.Group`.
     """
 
     __slots__ = ()
@@ -118,13 +128,15 @@ def _world_point(x, i, cy, sy):
 
 
 @njit(cache=True, inline="always")
-def _fluid_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b):
+def _fluid_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d):
     """Drag on the segments of one fish at t, and the masses the step needs.
 
     x, xd (n+1, 2) body-frame points (m) and their rates (m/s). Returns the
     force (fx, fy) N and moment mz N·m in the world plane, the damping rate
-    lam 1/s of the explicit forces, the lateral mass m_lat kg and the
-    inertia kg·m² about the centre of mass.
+    lam 1/s of the forces, the lateral mass m_lat kg and the inertia kg·m²
+    about the centre of mass. d (6,) is overwritten with the damping matrix
+    D = −∂(f, m)/∂q (the symmetric 3×3's upper triangle by rows; kg/s,
+    kg·m/s, kg·m²/s).
     """
     n = x.shape[0] - 1
     L2 = L * L
@@ -140,6 +152,7 @@ def _fluid_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b):
     fx = 0.0
     fy = 0.0
     mz = 0.0
+    d[:] = 0.0
     # world-plane offset and velocity of control point j, carried to j+1
     bx, by = _world_point(x, 0, cy, sy)
     vbx = ux - om * by + cy * xd[0, 0] - sy * xd[0, 1]
@@ -180,14 +193,24 @@ def _fluid_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b):
         l_t += kt
         l_n += kn
         l_r += (kt + kn) * r2
+        # ∂(k|v|v)/∂v = 2k|v| along t and n; (t, r×t) and (n, r×n) map q onto them
+        ct = rx * ty - ry * tx
+        cn = rx * ny - ry * nx
+        d[0] += 2.0 * (kt * tx * tx + kn * nx * nx)
+        d[1] += 2.0 * (kt * tx * ty + kn * nx * ny)
+        d[2] += 2.0 * (kt * tx * ct + kn * nx * cn)
+        d[3] += 2.0 * (kt * ty * ty + kn * ny * ny)
+        d[4] += 2.0 * (kt * ty * ct + kn * ny * cn)
+        d[5] += 2.0 * (kt * ct * ct + kn * cn * cn)
     lam = 2.0 * (l_t / m_body + l_n / m_lat + l_r / inertia)
     return fx, fy, mz, lam, m_lat, inertia
 
 
 @njit(cache=True, inline="always")
-def _fin_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, fx, fy, mz, lam):
+def _fin_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, fx, fy, mz, lam, d):
     """Add the momentum shed by the sharp-edged fins, L = c·ρ·A·|v_n|·v_n (Gates §4), to the
-    force, moment and damping rate of :func:`_fluid_forces`; returns them (fx, fy, mz, lam)."""
+    force, moment, damping rate and damping matrix d (6,) of :func:`_fluid_forces`; returns
+    them (fx, fy, mz, lam); d is added to in place."""
     L2 = L * L
     for k in range(b.fin_seg.shape[0]):
         if not b.fin_on[k]:
@@ -211,31 +234,48 @@ def _fin_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, 
         fx += lf * nx
         fy += lf * ny
         mz += rx * lf * ny - ry * lf * nx
+        kd = 2.0 * kf * abs(vn)
+        cn = rx * ny - ry * nx
+        d[0] += kd * nx * nx
+        d[1] += kd * nx * ny
+        d[2] += kd * nx * cn
+        d[3] += kd * ny * ny
+        d[4] += kd * ny * cn
+        d[5] += kd * cn * cn
     return fx, fy, mz, lam
 
 
 @njit(cache=True, inline="always")
-def _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, ux, uy, om, cy, sy, cp, sp, dt):
-    """Move the momentum G (N, 2), K (N,) of fish f by the impulses of the step, and its
-    position (N, 3) and yaw (N,) by the old velocities."""
-    # Explicit forces are stable while lam·dt stays below 2; past 1 (only in
-    # extreme states: max_dt keeps ordinary swimming well below), cap the
-    # impulses at what stops the relative motion in one step.
-    if lam * dt > 1.0:
-        cap = 1.0 / (lam * dt)
-        fx *= cap
-        fy *= cap
-        mz *= cap
+def _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, d, ux, uy, om, cy, sy, cp, sp, dt):
+    """Move the momentum G (N, 2), K (N,) of fish f by the explicit part of the step's impulses,
+    and its position (N, 3) and yaw (N,) by the old velocities; returns the guard's factor (1: none).
+
+    The fluid force is linearised about the old velocities q0, f(q) ≈ f0 − D·(q − q0)
+    (semi-implicit Euler), so the explicit part f0 + D·q0 goes in here and −dt·D·q
+    joins the velocity solve (:func:`_velocity_solve`, :func:`_implicit_momentum`).
+    That damping is stable at any step; the guard only acts past ``CAP_LAMBDA_DT``.
+    """
+    cap = CAP_LAMBDA_DT / (lam * dt) if lam * dt > CAP_LAMBDA_DT else 1.0
     munk = ux * G[f, 1] - uy * G[f, 0]
-    G[f, 0] += dt * fx
-    G[f, 1] += dt * fy
-    K[f] += dt * (mz - munk)
+    G[f, 0] += dt * cap * (fx + d[0] * ux + d[1] * uy + d[2] * om)
+    G[f, 1] += dt * cap * (fy + d[1] * ux + d[3] * uy + d[4] * om)
+    K[f] += dt * (cap * (mz + d[2] * ux + d[4] * uy + d[5] * om) - munk)
     surge = cy * ux + sy * uy
     sway = -sy * ux + cy * uy
     position[f, 0] += dt * (surge * cp * cy - sway * sy)
     position[f, 1] += dt * (surge * cp * sy + sway * cy)
     position[f, 2] += dt * (surge * sp)
     yaw[f] += dt * om
+    return cap
+
+
+@njit(cache=True, inline="always")
+def _implicit_momentum(G, K, f, q, d, w):
+    """Take the implicit impulse −w·D·q (w = dt·cap, s) of the new velocities q (3,) from the
+    momentum G (N, 2), K (N,) of fish f, which then holds the momentum after the step."""
+    G[f, 0] -= w * (d[0] * q[0] + d[1] * q[1] + d[2] * q[2])
+    G[f, 1] -= w * (d[1] * q[0] + d[3] * q[1] + d[4] * q[2])
+    K[f] -= w * (d[2] * q[0] + d[4] * q[1] + d[5] * q[2])
 
 
 @njit(cache=True, inline="always")
@@ -253,12 +293,13 @@ def _solve3(a11, a12, a13, a22, a23, a33, r1, r2, r3):
 
 
 @njit(cache=True, inline="always")
-def _velocity_solve(x_old, x_new, xd, g0, g1, k, L, cy, sy, inv_ds, rho_w, b, dt):
-    """Velocities (U_x, U_y, Ω) of one fish from (M_body + M_added)·q = (G, K) − shape-change momentum.
+def _velocity_solve(x_old, x_new, xd, g0, g1, k, L, cy, sy, inv_ds, rho_w, b, dt, d, w):
+    """Velocities (U_x, U_y, Ω) of one fish from (M_body + M_added + w·D)·q = (G, K) − shape-change momentum.
 
     x_old, x_new (n+1, 2) m: body-frame points at t and t+dt; xd (n+1, 2) is
     overwritten with their rate (m/s). g0, g1 kg·m/s and k kg·m²/s: the
-    momentum G, K after the step. cy, sy: the new yaw's cosine and sine.
+    momentum G, K after the explicit impulses. cy, sy: the new yaw's cosine
+    and sine. d (6,): the fluid damping matrix D; w = dt·cap (s) its weight.
     """
     n = x_old.shape[0] - 1
     L3 = L * L * L
@@ -302,7 +343,8 @@ def _velocity_solve(x_old, x_new, xd, g0, g1, k, L, cy, sy, inv_ds, rho_w, b, dt
         r1 -= a * nx * sn
         r2 -= a * ny * sn
         r3 -= a * cr * sn  # the body's own shape spin is zero in this frame (see above)
-    return _solve3(a11 + mt, a12, a13, a22 + mt, a23, a33, r1, r2, r3)
+    return _solve3(a11 + mt + w * d[0], a12 + w * d[1], a13 + w * d[2], a22 + mt + w * d[3], a23 + w * d[4],
+                   a33 + w * d[5], r1, r2, r3)
 
 
 @njit(cache=True, inline="always")
@@ -356,7 +398,9 @@ def advance(s, b, rho_w, dt):
     velocity = s.velocity
     heading = s.heading
     backbone = s.backbone
+    capped = s.capped
     n = x_old.shape[1] - 1
+    damping = np.empty((x_old.shape[0], 6))  # D of each fish, scratch of the step
     for f in prange(x_old.shape[0]):
         L = length[f]
         inv_ds = n / L  # control points are exactly L/n apart
@@ -364,11 +408,16 @@ def advance(s, b, rho_w, dt):
         ux = q[f, 0]
         uy = q[f, 1]
         om = q[f, 2]
-        fx, fy, mz, lam, m_lat, inertia = _fluid_forces(x_old[f], xdot[f], L, cy, sy, ux, uy, om, inv_ds, rho_w, b)
+        d = damping[f]
+        fx, fy, mz, lam, m_lat, inertia = _fluid_forces(x_old[f], xdot[f], L, cy, sy, ux, uy, om, inv_ds,
+                                                        rho_w, b, d)
         fx, fy, mz, lam = _fin_forces(x_old[f], xdot[f], L, cy, sy, ux, uy, om, inv_ds, rho_w, b,
-                                      m_lat, inertia, fx, fy, mz, lam)
-        _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, ux, uy, om, cy, sy, cp, sp, dt)
+                                      m_lat, inertia, fx, fy, mz, lam, d)
+        cap = _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, d, ux, uy, om, cy, sy, cp, sp, dt)
+        if cap < 1.0:
+            capped[f] += 1
         cy, sy, cp, sp = _frame(yaw[f], pitch[f])  # the new pose
         q[f, 0], q[f, 1], q[f, 2] = _velocity_solve(x_old[f], x_new[f], xdot[f], G[f, 0], G[f, 1], K[f],
-                                                    L, cy, sy, inv_ds, rho_w, b, dt)
+                                                    L, cy, sy, inv_ds, rho_w, b, dt, d, dt * cap)
+        _implicit_momentum(G, K, f, q[f], d, dt * cap)
         _world_outputs(q[f], x_new[f], x_old[f], position[f], velocity[f], heading[f], backbone[f], cy, sy, cp, sp)

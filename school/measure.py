@@ -200,6 +200,7 @@ class RapidStart:
     peak_turn_rate: float     # rad/s, of the body-frame yaw smoothed over 10 ms
     max_joint: float          # rad
     track: Track
+    capped: int = 0           # steps in which the dynamics' impulse guard acted
 
 
 def rapid_start(angle: float, frequency: float = 3.0, length: float = 0.3, dt: float = 0.002,
@@ -227,4 +228,4 @@ def rapid_start(angle: float, frequency: float = 3.0, length: float = 0.3, dt: f
     f_end = float(g.ctl[0, FREQ])  # the beat the fish settles at
     yaw_end = beat_mean(tr.yaw, dt, max(f_end, frequency))
     return RapidStart(float(accel[: k_at + 1].max()), float(speed[k_at]), float(stage_time), yaw_end - yaw0,
-                      float(np.abs(rate[: k_at + 1]).max()), tr.max_joint, tr)
+                      float(np.abs(rate[: k_at + 1]).max()), tr.max_joint, tr, int(g.capped.sum()))

@@ -39,8 +39,8 @@ FLUID_MARGIN = 25.0  # allowed dt·λ of the explicit fluid damping estimate (ac
 def max_dt(body: Body, length: float | None = None, water_density: float = 1000.0) -> float:
     """Largest physics step (s) that resolves fish of ``body`` at ``length`` m.
 
-    With impulses capped (see :mod:`school.dynamics`) the step no longer
-    blows up, so this bound is about accuracy. The fluid forces are explicit:
+    The fluid damping is semi-implicit (see :mod:`school.dynamics`), so the
+    step does not blow up; this bound is about accuracy. The fluid forces are explicit:
     each is a damping of rate λ = (∂F/∂v)/M on the rigid motion, estimated
     here at the fastest motion the body makes (the tail at the largest
     frequency, or the rapid-start bend). The estimate is pessimistic; at
@@ -144,6 +144,7 @@ class Group:
         self.q = np.zeros((N, 3))
         self.momentum = np.zeros((N, 2))
         self.spin = np.zeros(N)
+        self.capped = np.zeros(N, np.int64)  # steps the dynamics' impulse guard acted (school.dynamics)
         self.ctl = np.zeros((N, ctlmod.NCTL))
         self.ctl[:, ctlmod.WAVE] = 1.0
         self.ctl[:, ctlmod.PHASE] = 0.0 if phase is None else np.broadcast_to(phase, (N,))

@@ -70,6 +70,31 @@ def test_rapid_start_flexibility(escapes):
         assert r.max_joint <= FLEX + 1e-12
 
 
+def test_no_impulse_cap_in_any_escape(escapes):
+    """Issue 15 §1: the fluid damping is semi-implicit, so the impulse guard of
+    school.dynamics never acts in a rapid start of 30–180° at dt = 2 ms (it did in
+    8–46 steps of each before)."""
+    assert {a: r.capped for a, r in escapes.items()} == {a: 0 for a in escapes}
+
+
+def test_impulse_guard_counts_its_activations():
+    """Issue 15 §1: the guard that remains counts every step it acts, per fish. It holds
+    no bound of stability any more (λ·dt of the shape motion stays O(1) at any step), so
+    only an absurd state engages it: a fish launched sideways at 300 m/s with dt = 20 ms."""
+    from school import simulation as sim_mod
+
+    sim = Simulation(dt=0.02)
+    g = sim.add(sim_mod.Group("fish", Body(), 2))
+    for _ in range(5):
+        sim.step()
+    assert g.capped.sum() == 0
+    g.q[:, 1] = 300.0
+    g.momentum[:, 1] = 300.0 * g.body.density * g.k.tables.total_mass * g.length**3
+    sim.step()
+    assert np.all(g.capped == 1) and np.all(np.isfinite(g.position))
+    assert np.all(np.abs(g.q[:, 1]) < 300.0)
+
+
 def test_rapid_start_stages_scale_with_length(escapes):
     """Webb 1978 (JEB 74:211: stage durations scale linearly with length): stages 1 and 2
     together last 30–120 ms at L = 0.3 m, and half as long at L = 0.15 m."""

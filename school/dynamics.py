@@ -58,8 +58,10 @@ class BodyConstants(NamedTuple):
     """Per-species constants of :func:`advance`, packed once by :func:`body_constants`.
 
     density : float, kg/m³, the body's.  fin : float, fin coefficient c/ρ of
-    L = c·v²·A (dimensionless).  skin_friction, cross_flow : float, drag
-    coefficients C_f (along the body) and C_d (across it).  mass, added, depth,
+    L = c·v²·A (dimensionless).  flat_plate : bool, skin friction from the
+    flat-plate law (else the constant C_f ``skin_friction``).  friction :
+    float, factor on the flat-plate C_f(Re) (:func:`skin_friction`).  viscosity : float, m²/s,
+    the water's kinematic viscosity.  cross_flow : float, C_d across the body.  mass, added, depth,
     wet : (n,) dimensionless tables (:class:`school.body.BodyTables`).
     fin_seg (F,) int, fin_frac (F,), fin_area (F,) /L², fin_on (F,) bool: the
     fins that shed momentum in the swimming plane.
@@ -67,7 +69,10 @@ class BodyConstants(NamedTuple):
 
     density: float
     fin: float
+    flat_plate: bool
     skin_friction: float
+    friction: float
+    viscosity: float
     cross_flow: float
     mass: np.ndarray
     added: np.ndarray
@@ -83,7 +88,8 @@ def body_constants(body, tables) -> BodyConstants:
     """Pack a :class:`school.species.Body` and its :class:`school.body.BodyTables` for :func:`advance`."""
     h = body.hydro
     return BodyConstants(
-        density=float(body.density), fin=float(h.fin), skin_friction=float(h.skin_friction),
+        density=float(body.density), fin=float(h.fin), flat_plate=h.friction_law == "flat_plate",
+        skin_friction=float(h.skin_friction), friction=float(h.friction_factor), viscosity=float(h.viscosity),
         cross_flow=float(h.cross_flow), mass=tables.mass, added=tables.added, depth=tables.depth, wet=tables.wet,
         fin_seg=tables.fin_seg, fin_frac=tables.fin_frac, fin_area=tables.fin_area, fin_on=tables.fin_planar,
     )
@@ -109,6 +115,23 @@ class MotionState(namedtuple("MotionState", "shape shape_new shape_rate momentum
     def of(cls, group) -> "MotionState":
         """The group's arrays themselves (no copy), by name."""
         return cls._make(attrgetter(*cls._fields)(group))
+
+
+RE_MIN = 1.0e3  # below it neither flat-plate law holds; C_f is held at its value there
+
+
+@njit(cache=True)
+def skin_friction(re):
+    """Flat-plate skin-friction coefficient at Reynolds number ``re`` = U·L/ν (dimensionless).
+
+    Laminar Blasius C_f = 1.328·Re^-1/2, and past the transition the mixed
+    laminar–turbulent plate of Prandtl–Schlichting, 0.074·Re^-1/5 − 1700/Re
+    (transition at Re ≈ 5·10⁵; the larger of the two is taken, which joins
+    them continuously). Schlichting, Boundary-Layer Theory, ch. 21; fish live
+    at Re 10⁴–10⁶ (Webb 1975).
+    """
+    re = max(re, RE_MIN)
+    return max(1.328 / np.sqrt(re), 0.074 * re ** -0.2 - 1700.0 / re)
 
 
 @njit(cache=True, inline="always")
@@ -153,6 +176,9 @@ def _fluid_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d):
     fy = 0.0
     mz = 0.0
     d[:] = 0.0
+    cf = b.skin_friction
+    if b.flat_plate:  # on the body's own Reynolds number, from the rigid speed
+        cf = b.friction * skin_friction(np.sqrt(ux * ux + uy * uy) * L / b.viscosity)
     # world-plane offset and velocity of control point j, carried to j+1
     bx, by = _world_point(x, 0, cy, sy)
     vbx = ux - om * by + cy * xd[0, 0] - sy * xd[0, 1]
@@ -175,7 +201,7 @@ def _fluid_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d):
         vy = 0.5 * (vay + vby)
         vt = vx * tx + vy * ty
         vn = vx * nx + vy * ny
-        kt = 0.5 * rho_w * b.skin_friction * b.wet[j] * L2 * abs(vt)
+        kt = 0.5 * rho_w * cf * b.wet[j] * L2 * abs(vt)
         kn = 0.5 * rho_w * b.cross_flow * b.depth[j] * L2 * abs(vn)
         ft = -kt * vt
         fn = -kn * vn

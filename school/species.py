@@ -136,19 +136,28 @@ class Hydro(Strict):
     """Fluid coefficients. Every fluid force is proportional to water density.
 
     fin: c/ρ_water of the fin term L_i = c·v_i²·A_i (dimensionless).
-    skin_friction: C_f of the tangential drag ½ρC_f·S·|v_t|v_t.
+    friction_law: "constant" takes C_f = skin_friction for the tangential drag
+    ½ρC_f·S·|v_t|v_t; "flat_plate" takes friction_factor × the flat plate's
+    C_f(Re) on the body's Reynolds number Re = U·L/viscosity (laminar
+    1.328·Re^-1/2, turbulent 0.074·Re^-1/5; Schlichting, Boundary-Layer
+    Theory; :func:`school.dynamics.skin_friction`).
+    viscosity: kinematic viscosity of the water, m²/s.
     cross_flow: C_d of the normal drag ½ρC_d·depth·ds·|v_n|v_n.
     added_mass: β of m(u) = ¼πρ·depth(u)²·β.
 
-    Defaults (calibrated by tests/test_swimming.py): C_f = 0.02 is four
-    times the rigid flat-plate value at Re ≈ 10⁵, the boundary-layer
-    thinning of an undulating body (Bone & Lighthill); C_d = 1 is a
-    cylinder in cross-flow; c = 3 puts the speed at 5 Hz near Bainbridge's
-    2.75 BL/s with a Strouhal number near 0.33.
+    Defaults: C_f = 0.02 is four times the rigid flat-plate value at
+    Re ≈ 10⁵, the boundary-layer thinning of an undulating body (Bone &
+    Lighthill); C_d = 1 is a cylinder in cross-flow; c = 3 puts the speed at
+    5 Hz near Bainbridge's 2.75 BL/s with a Strouhal number near 0.33. The
+    "flat_plate" law is not yet the default: with it a 0.1 m fish cruises at
+    St 0.45–0.48 at 2 Hz, above Taylor et al.'s 0.2–0.4 (docs/physics.md).
     """
 
     fin: float = Field(3.0, ge=0.0, le=20.0)
+    friction_law: Literal["constant", "flat_plate"] = "constant"
     skin_friction: float = Field(0.02, ge=0.0, le=1.0)
+    friction_factor: float = Field(1.0, ge=0.0, le=50.0)
+    viscosity: float = Field(1.0e-6, gt=0.0, le=1.0e-2, description="m²/s")
     cross_flow: float = Field(1.0, ge=0.0, le=10.0)
     added_mass: float = Field(1.0, ge=0.0, le=5.0)
 

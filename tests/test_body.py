@@ -109,3 +109,30 @@ def test_envelopes_order_by_propulsion_mode():
     # snout half-amplitude 0.004–0.012 L for a tail of 0.053–0.066 L
     amp = Body().amplitude
     assert 0.004 <= envelope("carangiform", np.array([0.0]))[0][0] * amp <= 0.02
+
+
+def test_flat_plate_skin_friction():
+    """Schlichting (Boundary-Layer Theory): laminar Blasius C_f = 1.328·Re^-1/2 below the
+    transition (fish at Re 10⁴–10⁶, Webb 1975), the mixed plate 0.074·Re^-1/5 − 1700/Re above
+    it, joined without a jump; below Re = 10³ the coefficient is held."""
+    from school.dynamics import RE_MIN, skin_friction
+
+    assert skin_friction(1e5) == pytest.approx(1.328 / np.sqrt(1e5))
+    assert skin_friction(1e7) == pytest.approx(0.074 * 1e7**-0.2 - 1700.0 / 1e7)
+    re = np.geomspace(1e4, 1e7, 400)
+    cf = np.array([skin_friction(r) for r in re])
+    assert np.max(np.abs(np.diff(np.log(cf)))) < 0.05  # continuous through the transition
+    assert skin_friction(RE_MIN / 10) == skin_friction(RE_MIN)
+
+
+def test_flat_plate_law_breaks_the_proportionality():
+    """Issue 15 §2: with Reynolds-dependent friction, speed in BL/s at one frequency is no
+    longer the same at every length (it was, exactly, with a constant C_f): a 0.1 m fish is
+    slower in BL/s than a 0.3 m one at 4 Hz, as the laminar C_f rises at low Re."""
+    from school.measure import steady_swim
+    from school.species import Body, Hydro
+
+    u = [steady_swim([4.0], length=L, dt=dt, duration=4.0,
+                     body=Body(length=L, hydro=Hydro(friction_law="flat_plate"))).speed[0] / L
+         for L, dt in ((0.1, 0.0005), (0.3, 0.002))]
+    assert u[0] < 0.9 * u[1], u

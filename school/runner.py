@@ -66,6 +66,9 @@ class RunSummary:
         The run reached ``simulation.duration``.
     interrupted : bool
         Stopped by SIGINT or SIGTERM (the CLI then exits 130).
+    capped : dict
+        Per swimming species, the fish·steps of this call in which the dynamics'
+        impulse guard acted (:mod:`school.dynamics`; 0 in ordinary runs).
     """
 
     path: Path
@@ -78,11 +81,13 @@ class RunSummary:
     stop_reason: str = "completed"
     completed: bool = True
     interrupted: bool = False
+    capped: dict = field(default_factory=dict)
 
     def text(self) -> str:
         ev = ", ".join(f"{k} {v}" for k, v in self.events.items() if v) or "none"
+        cap = ", ".join(f"{k} {v} fish·steps" for k, v in self.capped.items() if v) or "never acted"
         return (f"{self.stop_reason}: {self.frames} frames, t = {self.sim_time:.4g} s in {self.wall_time:.3g} s wall "
-                f"({self.fish_steps_per_s:.3g} fish·steps/s); events: {ev}; wrote {self.path}")
+                f"({self.fish_steps_per_s:.3g} fish·steps/s); events: {ev}; impulse guard: {cap}; wrote {self.path}")
 
 
 class _Stop:
@@ -402,7 +407,8 @@ def _finish(stage, recording, reason: str, half_step: bool, wall0: float, steps0
     sim = stage.sim
     if reason != "completed" and not half_step:
         recording.checkpoint()
-    recording.close(reason)
+    capped = {g.name: int(g.capped.sum()) for g in stage.groups if hasattr(g, "capped")}
+    recording.recorder.close(reason, capped=capped)  # Recording.close, with the guard's counts
     recording.recorder.lock.release()
     wall = _time.monotonic() - wall0
     out = recording.path
@@ -413,7 +419,7 @@ def _finish(stage, recording, reason: str, half_step: bool, wall0: float, steps0
     return RunSummary(path=out, frames=frames, steps=sim.step_index, sim_time=sim.time, wall_time=wall,
                       fish_steps_per_s=(sim.step_index - steps0) * n_fish / max(wall, 1e-9), events=counts,
                       stop_reason=reason, completed=reason == "completed",
-                      interrupted=reason.startswith("interrupted"))
+                      interrupted=reason.startswith("interrupted"), capped=capped)
 
 
 def run(config: Scenario | str | Path | None, out: str | Path | None = None, resume: bool = False,

@@ -177,3 +177,20 @@ def test_mode_changes_never_jump():
             prev = g.theta.copy()
         worst.append(jump)
     assert worst[0] / worst[1] > 1.7
+
+
+def test_run_reports_the_impulse_guard_per_species(tmp_path, capsys):
+    """Issue 15 §1: `school run` reports the guard's activations per species, and `school
+    info` says whether it acted; an ordinary run has none."""
+    from pathlib import Path
+
+    from school.cli import main
+    from school.runner import run
+
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "single_fish.toml"
+    out = tmp_path / "r.h5"
+    summary = run(str(cfg), out, progress=False, overrides=["simulation.duration=0.5"])
+    assert summary.capped and set(summary.capped.values()) == {0}
+    assert "impulse guard: never acted" in summary.text()
+    main(["info", str(out)])
+    assert "impulse guard: never acted" in capsys.readouterr().out

@@ -44,6 +44,14 @@ def run(args) -> int:
                 fin = v[np.isfinite(v)]
                 if fin.size:
                     print(f"      {oname}: final {v[-1]:.4g}, mean {fin.mean():.4g}")
+        capped = {name: r.f["particles"][name].attrs.get("capped_steps") for name in r.species}
+        capped = {k: int(v) for k, v in capped.items() if v is not None}  # none in files from before the guard
+        if capped and not st["closed_cleanly"]:
+            print("  impulse guard: unknown (counted when the run closes)")
+        elif capped:
+            acted = [f"{name} {c} fish·steps" for name, c in capped.items() if c]
+            print("  impulse guard: " + (f"acted ({', '.join(acted)}): fluid impulses were capped, "
+                                         "the step is too large for these fish" if acted else "never acted"))
         counts = r.event_counts()
         ev = ", ".join(f"{k} {v}" for k, v in counts.items())
         print(f"  events: {sum(counts.values())} ({ev})")

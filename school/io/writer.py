@@ -404,6 +404,7 @@ class Recorder:
             for key in ("role", "body", "propulsion"):
                 g.attrs[key] = _s(getattr(sp, key))
             g.attrs["segments"] = np.int32(sp.segments)
+            g.attrs["capped_steps"] = np.int64(0)  # made now, so close() rewrites it in place
             box = g.create_group("box")
             box.attrs["dimension"] = np.int32(3)
             box.attrs["boundary"] = _names(["none"] * 3)
@@ -630,8 +631,12 @@ class Recorder:
         self._seq += 1
         self._last_flush = _time.monotonic()
 
-    def close(self, reason: str = "completed") -> None:
+    def close(self, reason: str = "completed", capped: dict[str, int] | None = None) -> None:
         """Flush, close, and mark the file closed cleanly with ``reason``; then release the lock.
+
+        ``capped``: per species name, the fish·steps in which the dynamics' impulse guard
+        acted (:mod:`school.dynamics`), stored as attribute ``capped_steps`` (int64) of
+        each species' /particles group.
 
         Raises
         ------
@@ -651,6 +656,8 @@ class Recorder:
                 st.attrs["closed_cleanly"] = np.bool_(True)
                 st.attrs["last_frame"] = np.int64(self.n_frames - 1)
                 st.attrs["stop_reason"] = _s(reason, STATUS_TEXT)
+                for name, count in (capped or {}).items():
+                    f["particles"][name].attrs["capped_steps"] = np.int64(count)
         if self._own_lock:
             self.lock.release()
 

@@ -1,10 +1,11 @@
-"""Every figure of the swimming-body acceptance (issue 2), measured and printed.
+"""Every figure of the swimming-body acceptance (issues 2 and 15), measured beside its biology.
 
     python scripts/physics_report.py [--json bench-results/physics.json]
 
-Steady swimming at L = 0.1, 0.3, 1 m and 2–6 Hz, anguilliform slip, head
-recoil, turns of 30/90/150°, the fast-turn radius, and rapid starts, next to
-the published ranges (Bainbridge 1958, Taylor et al. 2003, Webb 1978, ...) that tests/ holds them to.
+Each line prints the figure, the real value with its source, and whether the
+model was calibrated on it or predicts it. Calibrated: the defaults' speed at
+5 Hz, L = 0.3 m (c, C_f chosen together; docs/physics.md), and the fin c of
+the flat-plate law (scripts/calibrate.py). Everything else is a prediction.
 """
 
 from __future__ import annotations
@@ -16,58 +17,96 @@ from pathlib import Path
 import numpy as np
 
 from school import measure
+from school.species import Body, Gait, Hydro
 
-FREQS = [2.0, 3.0, 4.0, 5.0, 6.0]
+FREQS = [2.0, 3.0, 4.0, 5.0, 6.0, 8.0]
+FLAT_PLATE_FIN = 0.943  # fitted by scripts/calibrate.py (tail half-amplitude 0.055 L)
+
+
+class Report:
+    """Collects the figures: name, value, the biology's band (lo, hi) and source, calibrated or predicted."""
+
+    def __init__(self):
+        self.rows: list[dict] = []
+
+    def add(self, name, value, lo, hi, source, kind="predicted"):
+        v = np.atleast_1d(np.asarray(value, float))
+        inside = bool(np.all((v >= lo) & (v <= hi)))
+        self.rows.append({"figure": name, "value": v.tolist(), "biology": [lo, hi], "source": source,
+                          "kind": kind, "inside": inside})
+        print(f"  {name:48s} {np.array2string(np.round(v, 3), separator=' '):>40s}   real {lo:g}–{hi:g} "
+              f"({source}) {kind}{'' if inside else '  OUTSIDE'}")
+
+
+def bainbridge_fit(f, u):
+    """Least-squares U/L = a·f + b; returns a (BL/s per Hz), b (BL/s) and the RMS residual over the mean speed."""
+    a, b = np.polyfit(f, u, 1)
+    return float(a), float(b), float(np.sqrt(np.mean((u - (a * np.asarray(f) + b)) ** 2)) / np.mean(u))
+
+
+def steady(rep: Report, label: str, body_of) -> None:
+    print(f"steady swimming, carangiform, from rest (8 s), {label}")
+    for L, dt in ((0.1, 0.0005), (0.3, 0.002), (0.5, 0.002), (1.0, 0.002)):
+        r = measure.steady_swim(FREQS, length=L, dt=dt, duration=8.0, body=body_of(L))
+        u = r.speed / L
+        a, b, res = bainbridge_fit(FREQS, u)
+        kind = "calibrated" if L == 0.3 else "predicted"
+        rep.add(f"{label} L={L}: U/L at 5 Hz (BL/s)", u[FREQS.index(5.0)], 2.6, 2.9, "Bainbridge 1958: 2.75", kind)
+        rep.add(f"{label} L={L}: Bainbridge slope a (BL/s/Hz)", a, 0.6, 0.9, "Bainbridge 1958: 0.75")
+        rep.add(f"{label} L={L}: Bainbridge intercept b (BL/s)", b, -np.inf, 0.0, "Bainbridge 1958: -1")
+        rep.add(f"{label} L={L}: fit residual", res, 0.0, 0.1, "issue 15 §8")
+        rep.add(f"{label} L={L}: Strouhal 2–8 Hz", r.strouhal, 0.2, 0.4, "Taylor et al. 2003")
+        rep.add(f"{label} L={L}: slip U/V", r.slip, 0.55, 0.9, "Videler 1993; Carling et al. 1998")
+        rep.add(f"{label} L={L}: head excursion (L)", r.head_excursion / L, 0.004, 0.012, "Jayne & Lauder 1995")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", type=Path, default=Path("bench-results/physics.json"))
     args = ap.parse_args()
-    out: dict = {"steady": {}, "turns": {}, "rapid_starts": {}}
+    rep = Report()
 
-    print("steady swimming, carangiform, from rest (10 s)")
-    for L, dt in ((0.1, 0.0005), (0.3, 0.002), (1.0, 0.002)):
-        r = measure.steady_swim(FREQS, length=L, dt=dt, duration=10.0)
-        fifth = r.surge[int(4.0 / dt):int(5.0 / dt)].mean(axis=0)
-        row = {"speed_bl_s": (r.speed / L).tolist(), "strouhal": r.strouhal.tolist(),
-               "pearson_r": float(np.corrcoef(r.frequency, r.speed)[0, 1]),
-               "head_recoil_L": (r.head_excursion / L).tolist(), "fifth_second_over_terminal": (fifth / r.speed).tolist()}
-        out["steady"][f"L={L}"] = row
-        print(f"  L = {L:4} m  U = {np.round(r.speed / L, 2)} BL/s  St = {np.round(r.strouhal, 3)}  "
-              f"r = {row['pearson_r']:.4f}  recoil = {np.round(r.head_excursion / L, 4)} L  "
-              f"U(4–5 s)/U = {np.round(fifth / r.speed, 3)}")
-    a = measure.steady_swim([2.0, 4.0, 6.0], propulsion="anguilliform", duration=6.0)
-    out["anguilliform_slip"] = a.slip.tolist()
-    print(f"  anguilliform slip U/V = {np.round(a.slip, 2)} (0.5–0.9; Carling 1998: 0.77)")
+    steady(rep, "default", lambda L: Body(length=L))
+    steady(rep, "flat-plate", lambda L: Body(length=L, gait=Gait(amplitude=0.055),
+                                             hydro=Hydro(friction_law="flat_plate", fin=FLAT_PLATE_FIN)))
 
-    print("turns from 4 Hz cruising")
+    print("other modes, L = 0.3 m, 3 and 6 Hz")
+    for mode, (lo, hi, src) in {"anguilliform": (0.7, 0.9, "Carling et al. 1998: 0.77"),
+                                "subcarangiform": (0.55, 0.9, "Videler 1993"),
+                                "thunniform": (0.55, 0.9, "Videler 1993: the highest")}.items():
+        r = measure.steady_swim([3.0, 6.0], propulsion=mode, duration=6.0)
+        rep.add(f"{mode}: slip U/V", r.slip, lo, hi, src)
+        rep.add(f"{mode}: Strouhal", r.strouhal, 0.2, 0.45 if mode == "anguilliform" else 0.4,
+                "Taylor et al. 2003; Borazjani & Sotiropoulos 2009")
+
+    print("turns from 4 Hz cruising, L = 0.3 m")
     for angle in (30, 90, 150):
         t = measure.turn(np.radians(angle))
-        out["turns"][angle] = {"heading_change_deg": float(np.degrees(t.heading_change)), "duration_s": t.duration,
-                               "min_radius_L": t.min_radius / 0.3}
-        print(f"  {angle:4d}°: ends at {np.degrees(t.heading_change):6.1f}° after {t.duration:.2f} s, "
-              f"min radius {t.min_radius / 0.3:.2f} L")
+        rep.add(f"turn {angle}°: heading change (deg)", np.degrees(t.heading_change), angle - 10, angle + 10,
+                "commanded ±10°")
     fast = measure.turn(np.radians(90), frequency=6.0)
-    out["fast_turn_min_radius_L"] = fast.min_radius / 0.3
-    print(f"  fast 90° turn (6 Hz): min radius {fast.min_radius / 0.3:.2f} L (0.1–1; Webb 1983: 0.11–0.18)")
+    rep.add("fast 90° turn (6 Hz): min radius (L)", fast.min_radius / 0.3, 0.11, 0.25, "Webb 1983: 0.11–0.18")
 
-    print("rapid starts from 3 Hz cruising, L = 0.3 m")
+    print("rapid starts from 3 Hz cruising, L = 0.3 m, dt = 2 ms")
     for angle in (30, 90, 150, -120, 180):
         r = measure.rapid_start(np.radians(angle))
-        out["rapid_starts"][angle] = {"peak_acceleration": r.peak_acceleration, "speed_0_2s_bl_s": r.speed_at / 0.3,
-                                      "stages_ms": r.stage_time * 1e3,
-                                      "heading_change_deg": float(np.degrees(r.heading_change)),
-                                      "peak_turn_rate_deg_s": float(np.degrees(r.peak_turn_rate))}
-        print(f"  {angle:4d}°: peak accel {r.peak_acceleration:6.1f} m/s², {r.speed_at / 0.3:4.1f} BL/s at 0.2 s, "
-              f"stages 1+2 {r.stage_time * 1e3:5.1f} ms, heading {np.degrees(r.heading_change):7.1f}°, "
-              f"peak turn rate {np.degrees(r.peak_turn_rate):5.0f}°/s")
+        rep.add(f"escape {angle}°: impulse guard (fish·steps)", r.capped, 0, 0, "issue 15 §1: none")
+        rep.add(f"escape {angle}°: peak acceleration (m/s²)", r.peak_acceleration, 23, 245, "Harper & Blake 1990")
+        rep.add(f"escape {angle}°: speed 0.2 s after (BL/s)", r.speed_at / 0.3, 7, 21, "Domenici et al. 2004")
+        rep.add(f"escape {angle}°: peak turning rate (°/s)", np.degrees(r.peak_turn_rate), 434, 1023,
+                "Domenici et al. 2004")
+    fine = measure.rapid_start(np.radians(90), dt=0.0005)
+    coarse = [row for row in rep.rows if row["figure"] == "escape 90°: peak acceleration (m/s²)"][0]["value"][0]
+    rep.add("escape 90°: peak accel. dt 2 ms / 0.5 ms", coarse / fine.peak_acceleration, 0.9, 1.1, "issue 15 §1")
+    t3 = measure.rapid_start(np.radians(90), dt=0.001, settle=0.5).stage_time
     small = measure.rapid_start(np.radians(90), length=0.15, dt=0.001, settle=0.5)
-    out["stages_ms_L0.15"] = small.stage_time * 1e3
-    print(f"  L = 0.15 m: stages 1+2 {small.stage_time * 1e3:.1f} ms (scales with L)")
+    rep.add("escape 90°: stages 1 + 2 at L = 0.3 m (ms)", t3 * 1e3, 30, 120, "Webb 1978: 42 ms, Chromis")
+    rep.add("escape 90°: stages 1 + 2, L 0.15 m / 0.3 m", small.stage_time / t3, 0.45, 0.55, "Webb 1978: ∝ L")
 
+    outside = [row["figure"] for row in rep.rows if not row["inside"]]
+    print(f"{len(rep.rows)} figures, {len(outside)} outside their biology")
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(out, indent=2))
+    args.json.write_text(json.dumps({"figures": rep.rows, "outside": outside}, indent=2))
     print(f"wrote {args.json}")
 
 

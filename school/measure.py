@@ -211,7 +211,7 @@ def rapid_start(angle: float, frequency: float = 3.0, length: float = 0.3, dt: f
 
     sim, g, warm = _cruising(length, frequency, dt, cruise, body)
     yaw0 = beat_mean(warm.yaw, dt, frequency)
-    target = float(g.yaw[0]) + angle
+    target = yaw0 + angle  # the same beat-averaged reference as the measured heading change
 
     def command(i):
         g.commands.mode[:] = RAPID_START if i == 0 else STEADY

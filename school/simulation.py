@@ -33,7 +33,7 @@ from .species import Body
 from .timing import NULL_TIMER
 
 PARALLEL_MIN = threads.PARALLEL_MIN  # groups below it step on one thread (school.threads)
-FLUID_MARGIN = 25.0  # allowed dt·λ of the explicit fluid damping estimate (accuracy, not stability)
+FLUID_MARGIN = 25.0  # allowed dt·λ of the fluid damping estimate (accuracy: the damping is semi-implicit)
 
 
 def max_dt(body: Body, length: float | None = None, water_density: float = 1000.0) -> float:

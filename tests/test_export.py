@@ -410,7 +410,6 @@ def test_bad_input_is_one_clear_error(run_file, tmp_path, capsys, monkeypatch, m
     """Bad input (corrupt, truncated or foreign run file, empty frame range, unknown extension, an option that
     does not apply): `school export` exits 2 with one line naming the file and the allowed values, no traceback,
     and leaves no output behind."""
-    monkeypatch.setattr("school.io.reader.PROBE_TIMEOUT", 1.0)    # a truncated file hangs HDF5 until the probe ends
     src = make(run_file, tmp_path) if make else run_file
     out_dir = tmp_path / "out"
     code = main(["export", str(src), "-o", str(out_dir / out), "--no-progress", *opts])

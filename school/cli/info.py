@@ -41,12 +41,15 @@ def summary(r) -> dict:
         species[name] = {"count": int(sp.count), "body": sp.body, "role": sp.role, "propulsion": sp.propulsion,
                          "segments": int(sp.segments),
                          "mean_length_m": float(np.mean(sp.length)) if sp.count else 0.0, "observables": measures}
+    capped = {name: r.f["particles"][name].attrs.get("capped_steps") for name in r.species}
+    capped = {k: int(v) for k, v in capped.items() if v is not None}  # none in files from before the guard
     return {"path": str(r.path), "software_version": r.software_version, "seed": int(r.seed), "dt": float(r.dt),
             "tracked": is_tracked(r), "frames": int(r.n_frames), "duration": float(r.duration),
             "first_time": float(t[0]) if t.size else None, "last_time": float(t[-1]) if t.size else None,
             "state": state, "closed_cleanly": bool(st["closed_cleanly"]), "live": bool(r.live),
             "stop_reason": st["stop_reason"] if st["closed_cleanly"] or r.live else "unknown",
-            "species": species, "events": {k: int(v) for k, v in r.event_counts().items()}}
+            "species": species, "events": {k: int(v) for k, v in r.event_counts().items()},
+            "impulse_guard": capped or None}
 
 
 def run(args) -> int:
@@ -76,6 +79,12 @@ def run(args) -> int:
               f"length {sp['mean_length_m']:.3g} m)")
         for oname, v in sp["observables"].items():
             print(f"      {oname}: final {v['final']:.4g}, mean {v['mean']:.4g}")
+    guard = s["impulse_guard"]
+    if guard is not None:
+        acted = [f"{name} {c} fish·steps" for name, c in guard.items() if c]
+        print("  impulse guard: " + ("unknown (counted when the run closes)" if not s["closed_cleanly"] else
+                                     f"acted ({', '.join(acted)}): fluid impulses were capped, the step is too large "
+                                     "for these fish" if acted else "never acted"))
     ev = ", ".join(f"{k} {v}" for k, v in s["events"].items())
     print(f"  events: {sum(s['events'].values())} ({ev})")
     return 0

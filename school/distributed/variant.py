@@ -77,7 +77,7 @@ def _state(path: Path, cfg) -> str:
             old = run.config
         except SchoolError as exc:
             raise _not_ours(path, f"its config cannot be read: {str(exc).splitlines()[0]}") from None
-        a, b = _flat(old.model_dump(mode="json")), _flat(cfg.model_dump(mode="json"))
+        a, b = _flat(old.resolved().model_dump(mode="json")), _flat(cfg.resolved().model_dump(mode="json"))
         if a != b:
             key = next(k for k in sorted(set(a) | set(b)) if a.get(k, "(none)") != b.get(k, "(none)"))
             raise NotThisVariant(f"{path}: holds a run of another config ({key} = {a.get(key, '(none)')!r} in the "

@@ -78,9 +78,10 @@ class Server:
 
         threading.Thread(target=read, daemon=True).start()
         if not found.wait(START):
-            self.stop()
             self.log.seek(0)
-            raise AssertionError(f"school serve did not start: {''.join(self.out)}{self.log.read()[-2000:]}")
+            err = self.log.read()[-2000:]  # read before stop() closes the log
+            self.stop()
+            raise AssertionError(f"school serve did not start within {START:g} s: {''.join(self.out)}{err}")
         self.url = re.search(r"http://127\.0\.0\.1:\d+/", "".join(self.out)).group(0)
 
     def stop(self) -> int:

@@ -30,7 +30,7 @@ from .errors import SchoolError
 
 FIXED = 64 << 20         # B: loaded kernels, the HDF5 library's buffers, thread stacks (measured ~35 MB)
 # per fish, B: state arrays = base + per backbone point (verified against built groups in the tests)
-SWIMMER_STATE = (395, 80)
+SWIMMER_STATE = (403, 80)   # incl. the impulse guard's per-fish count (int64)
 POINT_STATE = (196, 24)
 SWIMMER_CHECKPOINT = (387, 64)   # the part a checkpoint stores
 POINT_CHECKPOINT = (178, 0)

@@ -34,6 +34,8 @@ def test_every_string_attribute_reads_back_as_str(small_run):
 
     def visit(name, obj):
         for key, v in obj.attrs.items():
+            if (name, key) == ("status", "stop_reason"):
+                continue  # fixed-length on purpose: rewritten in place at close (docs/run-file.md)
             if isinstance(v, (bytes, np.bytes_)) or (isinstance(v, np.ndarray) and v.dtype.kind in "SO"):
                 found.append((name, key, v))
 

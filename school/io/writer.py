@@ -57,6 +57,15 @@ def _s(text: str) -> str:
     return str(text)
 
 
+STATUS_TEXT = 256  # bytes of /status stop_reason
+
+
+def _fixed(text: str, n: int) -> np.bytes_:
+    """A fixed-length string of ``n`` bytes: /status's stop_reason is rewritten in place at close, so a
+    cut copy keeps its structure (a variable-length rewrite would put the text at the file's end)."""
+    return np.bytes_(str(text).encode("utf-8")[:n].ljust(n, b"\0"))
+
+
 def _names(items: Sequence[str]) -> np.ndarray:
     """A list of names as one variable-length UTF-8 string array attribute."""
     return np.array([str(x) for x in items], dtype=h5py.string_dtype("utf-8"))
@@ -479,7 +488,7 @@ class Recorder:
         st = f.create_group("status")
         st.attrs["closed_cleanly"] = np.bool_(False)
         st.attrs["last_frame"] = np.int64(-1)
-        st.attrs["stop_reason"] = _s("running")
+        st.attrs["stop_reason"] = _fixed("running", STATUS_TEXT)
 
         self._identity = ckpt.identity(dt, [(sp.name, sp.n) for sp in self.species])
         ckpt.create_slots(f, size_hint=int(ckpt.pack({**checkpoint_template, **self._identity}).size))
@@ -674,7 +683,7 @@ class Recorder:
                 st = f["status"]
                 st.attrs["closed_cleanly"] = np.bool_(True)
                 st.attrs["last_frame"] = np.int64(self.n_frames - 1)
-                st.attrs["stop_reason"] = _s(reason)
+                st.attrs["stop_reason"] = _fixed(reason, STATUS_TEXT)
                 for name, count in (capped or {}).items():
                     f["particles"][name].attrs["capped_steps"] = np.int64(count)
         if self._own_lock:

@@ -67,6 +67,14 @@ def numba_threads(n: int = 1):
     return using(n)
 
 
+@pytest.fixture(scope="module")
+def one_numba_thread():
+    """Small runs of a whole module on one numba thread (:func:`numba_threads`): request it with
+    ``pytestmark = pytest.mark.usefixtures("one_numba_thread")``."""
+    with numba_threads(1):
+        yield
+
+
 @pytest.fixture
 def school_cli():
     """``school_cli(*args, threads=1, **popen_kw)``: the `school` command as a subprocess (Popen),

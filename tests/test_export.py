@@ -639,8 +639,6 @@ def test_instancer_velocities_and_angular_velocities(turning_run, tmp_path):
     heading half a frame later, and a caught fish stands still."""
     from pxr import Gf, UsdGeom
 
-    from school.export.usd import body_frames
-
     s = stage(export(turning_run, tmp_path / "turn.usdc", as_="instancer").path)
     rate = s.GetTimeCodesPerSecond()
     with open_run(turning_run) as run:

@@ -29,7 +29,7 @@ from school.io import checkpoint as ckpt
 from school.io import open_run
 from school.runner import run
 
-from conftest import numba_threads, small_scenario
+from conftest import small_scenario
 
 ELEMENTS = ("position", "velocity", "heading", "backbone", "mode", "alive")
 TIMEOUT = 30  # s: no command may still be running after this
@@ -113,10 +113,7 @@ def write_cfg(folder: Path, data: dict, name="cfg.toml") -> Path:
     return p
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    with numba_threads(1):
-        yield
+pytestmark = pytest.mark.usefixtures("one_numba_thread")  # small runs: one numba thread
 
 
 @pytest.fixture(scope="module")

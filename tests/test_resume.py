@@ -13,16 +13,12 @@ from school.config import parse_config
 from school.io import open_run
 from school.runner import run
 
-from conftest import numba_threads, small_scenario
+from conftest import small_scenario
 
 ELEMENTS = ("position", "velocity", "heading", "backbone", "mode", "alive")
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    """Small runs: one numba thread (see conftest.numba_threads)."""
-    with numba_threads(1):
-        yield
+pytestmark = pytest.mark.usefixtures("one_numba_thread")  # small runs: one numba thread
 
 
 def scenario(model: str, duration: float = 3.0) -> dict:

@@ -16,7 +16,7 @@ from school.errors import NonFiniteStateError, SchoolError
 from school.io import open_run
 from school.runner import run
 
-from conftest import CONFIGS, numba_threads
+from conftest import CONFIGS
 
 ELEMENTS = ("position", "velocity", "heading", "backbone", "mode", "alive")
 
@@ -85,11 +85,7 @@ def check_h5md(path) -> None:
         assert ev["kind"].dtype == np.int8 and len(ev["kind"].attrs["names"]) >= 3
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    """Small runs: one numba thread (see conftest.numba_threads)."""
-    with numba_threads(1):
-        yield
+pytestmark = pytest.mark.usefixtures("one_numba_thread")  # small runs: one numba thread
 
 
 @pytest.fixture(scope="module")

@@ -119,7 +119,7 @@ class Page:
         from trame.widgets import vtk as vtk_widgets
 
         w, h = self.session.scene.size
-        with DivLayout(self.server) as layout:
+        with DivLayout(self.server):
             with html.Div(classes="school", tabindex="0", keydown=(self.on_key, "[$event.key]"), id="page"):
                 html.H1(self.title)
                 with html.Div(classes="view", id="view", style=f"width: {w}px; height: {h}px;"):

@@ -20,7 +20,7 @@ from .species import Body
 if TYPE_CHECKING:  # for the annotations only: school.config imports this module
     from .config import Species
 
-__all__ = ["body_reach", "min_separation", "abreast_width", "layout_capacity", "layout_positions",
+__all__ = ["body_reach", "body_extent", "min_separation", "abreast_width", "layout_capacity", "layout_positions",
            "initial_headings", "initial_lengths"]
 
 
@@ -34,16 +34,29 @@ def body_reach(body: Body) -> float:
     return float(np.max(np.abs(t.rest[:, 0]))) + hw
 
 
+def body_extent(body: Body) -> float:
+    """Length (L) of one body with its rounded ends: the backbone and the end caps of the capsules
+    the contact model and :func:`school.measure.overlap` see (each segment a capsule of its
+    midpoint's half-width). The drawn surface ends at the snout and tail, inside the caps; the
+    backbone does not stretch, so a bent body is never longer."""
+    p, n = body.profile, body.segments
+    s = np.linspace(0.0, 1.0, n + 1)
+    r = np.interp(0.5 * (s[:-1] + s[1:]), p.s, p.half_width) * p.width_scale  # (n,) capsule radii, L
+    return float(np.max(s[1:] + r) - np.min(s[:-1] - r))
+
+
 def min_separation(sp: Species) -> float:
     """Centre-to-centre distance (m) the 3-D layouts keep between fish so that no two overlap.
 
-    Parallel fish (a fixed heading) need one longest body length; fish facing
-    random directions need twice the reach from the centre of mass.
+    Parallel fish (a fixed heading) need the body's extent (:func:`body_extent`: one body length
+    and its rounded head and tail) along their axis and, for tail beats in any phase, the width
+    they sweep (:func:`abreast_width`) across it; fish facing random directions need twice the
+    reach from the centre of mass. Longest fish.
     """
     lmax = sp.length * (1.0 + sp.length_jitter)
     if sp.initial.heading == "random":
         return 2.0 * body_reach(sp) * lmax
-    return lmax
+    return math.hypot(body_extent(sp) * lmax, abreast_width(sp))
 
 
 def abreast_width(sp: Species) -> float:

@@ -1,7 +1,7 @@
 """Escapes and collective escape patterns with swimming bodies (issue 14, items 3 and 4).
 
 The measurements of school.measure are first checked on hand-built motion, then on
-configs/predator_prey.toml (swimming herring, a swimming tuna) as MEASURED from the motion:
+configs/predator_prey.toml (swimming herring, a swimming reef shark) as MEASURED from the motion:
 escape directions (Domenici et al. 2011, J Exp Biol 214:2463), flash expansion (Partridge 1982),
 fountain (Hall, Wardle & MacLennan 1986) and vacuole (Pitcher & Parrish 1993), each absent in a
 control without flee; and startle cascades (Rosenthal et al. 2015, PNAS 112:4690) against the
@@ -121,7 +121,7 @@ def test_lateral_flee_steps_aside_of_the_predators_path():
 
 # ----------------------------------------------------------------- predator_prey.toml, swimming bodies
 
-DURATION = 10.0  # s: the tuna's first pass and the school re-forming (the config runs longer, with more passes)
+DURATION = 10.0  # s: the shark's first pass and the school re-forming (the config runs longer, with more passes)
 EVERY = 0.032    # s between samples: 0.3 s after a start is resolved to ~3 %
 SEEDS = (1, 2, 3)
 
@@ -175,7 +175,7 @@ def _starts(r):
 def test_realised_escapes_lie_90_to_180_degrees_from_the_threat(scene_runs):
     """Domenici et al. 2011 (J Exp Biol 214:2463; Domenici & Blake 1993): escapes mostly 90°–180° from
     the stimulus. The heading realised 0.3 s after each rapid start (from the centre-of-mass motion)
-    lies 90–180° from the direction to the tuna at the start for ≥ 60 % of starts, pooled over three seeds."""
+    lies 90–180° from the direction to the shark at the start for ≥ 60 % of starts, pooled over three seeds."""
     angles = []
     for s in SEEDS:
         r = scene_runs[s, True]
@@ -197,7 +197,7 @@ def _flash(r, onset):
 
 @pytest.mark.slow
 def test_flash_expansion_in_the_scene_and_not_in_the_control(scene_runs):
-    """Partridge 1982: the school bursts outward around the attack point. Within 0.5 s of the tuna's
+    """Partridge 1982: the school bursts outward around the attack point. Within 0.5 s of the shark's
     first approach (its nearest prey within the startle distance) the prey within 8 BL of it move away
     from it, relative to their own drift, at more than 1 BL/s on average, in every seed; in the control
     without flee they do not (below 0.5 BL/s, from the same onset: the runs are one run until the first
@@ -219,8 +219,8 @@ def _vacuole(r):
 @pytest.mark.slow
 def test_vacuole_travels_with_the_predator_and_not_in_the_control(scene_runs):
     """Pitcher & Parrish 1993: the school keeps an empty region around a predator that moves with it.
-    While the tuna is inside the school (prey on every side within 8 BL), the density of prey within
-    4 BL (one tuna length) of it stays below 0.35 of the school's own for at least 1 s while it moves at
+    While the shark is inside the school (prey on every side within 8 BL), the density of prey within
+    4 BL (one shark length) of it stays below 0.35 of the school's own for at least 1 s while it moves at
     least 4 BL, in every seed; in the control that never lasts 0.5 s."""
     for s in SEEDS:
         span, travel = _vacuole(scene_runs[s, True])
@@ -237,10 +237,10 @@ def _fountain(r):
 @pytest.mark.slow
 def test_fountain_the_school_splits_ahead_of_the_predator_and_rejoins_behind_it(scene_runs):
     """Hall, Wardle & MacLennan 1986: the school splits ahead of the predator, flows past its flanks and
-    re-forms behind it. The corridor of the tuna's path (1.5 BL either side, 4 BL ahead and behind) falls
+    re-forms behind it. The corridor of the shark's path (1.5 BL either side, 4 BL ahead and behind) falls
     below half the density of its flanks while both flanks hold prey (split), and later the fish of the two
-    flanks are back within 3 BL of each other behind the tuna (re-join), in at least 2 of 3 seeds; in the
-    control the tuna ploughs through prey that never part."""
+    flanks are back within 3 BL of each other behind the shark (re-join), in at least 2 of 3 seeds; in the
+    control the shark ploughs through prey that never part."""
     got = [_fountain(scene_runs[s, True]) for s in SEEDS]
     assert sum(np.isfinite(split) and np.isfinite(rejoin) and rejoin > split for split, rejoin in got) >= 2, got
     split_c, _ = _fountain(scene_runs[SEEDS[0], False])
@@ -249,7 +249,7 @@ def test_fountain_the_school_splits_ahead_of_the_predator_and_rejoins_behind_it(
 
 @pytest.mark.slow
 def test_no_two_bodies_overlap_in_any_sample(scene_runs):
-    """Issue 14: no overlap in any frame of predator_prey.toml, prey and tuna alike (school.measure.overlap:
+    """Issue 14: no overlap in any frame of predator_prey.toml, prey and shark alike (school.measure.overlap:
     backbones closer than the sum of the local half-widths), in every sample of every run, control too."""
     deepest = {k: float(r["overlap"].max()) for k, r in scene_runs.items()}
     assert all(d == 0.0 for d in deepest.values()), deepest

@@ -282,7 +282,7 @@ def layout_capacity(sp: Species) -> tuple[int, float, str]:
     what = "facing random directions" if rnd else "side by side"
     if ini.layout == "line":
         return 2**62, (min_separation(sp) if rnd else abreast_width(sp)), what
-    what = "facing random directions" if rnd else "one body length apart"
+    what = "facing random directions" if rnd else "a body's extent apart"
     if ini.layout == "grid":
         return min(math.prod(_grid_axes(sp)), MAX_CELLS), min_separation(sp), what
     return min(_cell_count(sp), MAX_CELLS), min_separation(sp), what

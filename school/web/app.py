@@ -17,8 +17,9 @@ from .page import Page
 SIZE = (960, 540)
 
 
-def run_page(run, size=SIZE, camera: str = "follow") -> Page:
-    """Playback of the run file ``run``: view, time slider, play / pause, speed, cameras, observables."""
+def run_page(run, size=SIZE, camera="follow") -> Page:
+    """Playback of the run file ``run``: view, time slider, play / pause, speed, cameras, observables.
+    ``camera``: a mode, a ``[[camera]]`` name of the run or a :class:`~school.viz.camera.Shot`."""
     from ..viz.play import Player
 
     player = Player(run, size=size, camera=camera, off_screen=True)

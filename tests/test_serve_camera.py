@@ -3,19 +3,15 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
-import shutil
 import subprocess
-import sys
-import threading
-from pathlib import Path
 
 import numpy as np
 import pytest
+from test_web import SCHOOL, Server
 
-SCHOOL = shutil.which("school", path=str(Path(sys.executable).parent)) or shutil.which("school")
 ENV = {**{k: v for k, v in os.environ.items() if k != "DISPLAY"}, "NUMBA_NUM_THREADS": "1"}
-START = 90.0  # s: longest wait for the server to print its address (a loaded machine)
 
 CONFIG = """
 [simulation]
@@ -44,22 +40,12 @@ target = [0, 0, 0]
 """
 
 
-def _missing() -> str | None:
-    if SCHOOL is None:
-        return "the `school` console script is not installed (pip install -e .)"
-    for module in ("trame", "trame_vtk"):
-        try:
-            __import__(module)
-        except ImportError:
-            return f"school serve needs {module} (pip install -e \".[web]\")"
-    return None
-
-
-pytestmark = pytest.mark.skipif(_missing() is not None, reason=_missing() or "")
+pytestmark = pytest.mark.skipif(SCHOOL is None or importlib.util.find_spec("trame_vtk") is None,
+                                reason="needs the `school` console script and trame (pip install -e \".[web]\")")
 
 
 @pytest.fixture(scope="module")
-def run_file(tmp_path_factory) -> Path:
+def run_file(tmp_path_factory):
     d = tmp_path_factory.mktemp("serve_camera")
     (d / "c.toml").write_text(CONFIG, encoding="utf-8")
     subprocess.run([SCHOOL, "run", "c.toml", "-o", "r.h5", "--no-progress"], cwd=d, env=ENV, check=True,
@@ -67,35 +53,15 @@ def run_file(tmp_path_factory) -> Path:
     return d / "r.h5"
 
 
-def _serve_until_listening(run: Path, *args: str) -> str:
-    """Start `school serve RUN ARGS --port 0`, return its first line once it listens, and stop it."""
-    p = subprocess.Popen([SCHOOL, "serve", str(run), *args, "--port", "0", "--size", "320x180"], cwd=run.parent,
-                         env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines, up = [], threading.Event()
-
-    def read():
-        for line in p.stdout:
-            lines.append(line)
-            up.set()
-
-    threading.Thread(target=read, daemon=True).start()
-    try:
-        assert up.wait(START), p.stderr.read() if p.poll() is not None else "no address printed"
-    finally:
-        p.terminate()
-        try:
-            p.wait(20)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
-    return lines[0]
-
-
 def test_serve_takes_a_named_camera_and_refuses_an_unknown_one_as_render_does(run_file):
     """`--camera side` (a [[camera]] of the run) serves playback from it; `--camera nope` exits 2 before
     serving, with render's own single line naming the modes and the run's cameras; the page's view
     stands where the named camera does."""
-    line = _serve_until_listening(run_file, "--camera", "side")
+    srv = Server([run_file, "--camera", "side"], run_file.parent)   # test_web's: waits until it listens
+    try:
+        line = srv.out[0]
+    finally:
+        srv.stop()
     assert line.startswith(f"school serve: playback of {run_file} (camera side) at http://127.0.0.1:"), line
 
     def refused(*cmd):

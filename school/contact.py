@@ -258,14 +258,16 @@ def _chunk(n, k):
     return min(k, m) * n // m
 
 
+SLACK = 1e-7  # m: the skip test's margin for rounding in the bounds (coordinates of 1e3 m err by ~1e-13 m)
+
+
 @njit(cache=True, parallel=True)
-def _spheres(which, pts, pstart, rad, sph, half, c0, R0, drift):
+def _spheres(which, pts, pstart, rad, sph, half):
     """Bounding spheres of each fish f of ``which`` (its points ``pstart[f]:pstart[f+1]`` of ``pts``
     (Q, 3) m, its segments from ``pstart[f] − f``), each (centre (3), radius) m: ``sph[f, 1 + k]`` of
     the surface of chunk k of its segments (centre: the chunk's mean backbone point), ``sph[f, 0]`` of
-    the whole fish (centre: its mean backbone point; radius: the farthest chunk sphere). ``drift[f]``
-    m: how far the fish's sphere can have grown toward another since the reference ``c0``, ``R0``
-    (centre moved plus radius grown). ``half[f]`` m: its longest segment's half length."""
+    the whole fish (centre: its mean backbone point; radius: the farthest chunk sphere). ``half[f]``
+    m: its longest segment's half length."""
     for w in prange(which.shape[0]):
         f = which[w]
         p0 = pstart[f]
@@ -320,69 +322,149 @@ def _spheres(which, pts, pstart, rad, sph, half, c0, R0, drift):
         sph[f, 0, 1] = ty
         sph[f, 0, 2] = tz
         sph[f, 0, 3] = big
-        dx = tx - c0[f, 0]
-        dy = ty - c0[f, 1]
-        dz = tz - c0[f, 2]
-        drift[f] = np.sqrt(dx * dx + dy * dy + dz * dz) + max(big - R0[f], 0.0)
 
 
 @njit(cache=True, parallel=True)
-def _sphere_scan(ball, alive, skin, lo, cell, dims, start, order, offs, fill, pi, pj):
-    """Fish pairs (i < j, both alive) whose bounding spheres ``ball`` (F, 4) are closer than ``skin`` m,
-    through a cell list over the centres (cell ≥ 2·max R + skin: the 27 cells around a centre hold
-    every candidate). ``fill`` False: count per fish into ``offs``; True: write the pairs from
-    ``offs[i]`` on."""
-    for i in prange(ball.shape[0]):
-        if not alive[i]:
-            if not fill:
-                offs[i] = 0
-            continue
-        cx = min(max(int((ball[i, 0] - lo[0]) / cell), 0), dims[0] - 1)
-        cy = min(max(int((ball[i, 1] - lo[1]) / cell), 0), dims[1] - 1)
-        cz = min(max(int((ball[i, 2] - lo[2]) / cell), 0), dims[2] - 1)
-        k = offs[i] if fill else 0
+def _motion(which, pts, prev, pstart, u, D):
+    """Add to ``D[f]`` m the farthest any backbone point of fish f of ``which`` moved since ``prev``
+    (its points when last seen, then set to the current ones), less the common translation ``u`` (3,)
+    m. Every point of its capsules (convex combinations of two backbone points, radii fixed) has then
+    moved at most ``D[f]`` since ``D`` was zeroed, relative to any other fish's moved at most its own."""
+    ux = u[0]
+    uy = u[1]
+    uz = u[2]
+    for w in prange(which.shape[0]):
+        f = which[w]
+        m = 0.0
+        for q in range(pstart[f], pstart[f + 1]):
+            x = pts[q, 0]
+            y = pts[q, 1]
+            z = pts[q, 2]
+            dx = x - prev[q, 0] - ux
+            dy = y - prev[q, 1] - uy
+            dz = z - prev[q, 2] - uz
+            m = max(m, dx * dx + dy * dy + dz * dz)
+            prev[q, 0] = x
+            prev[q, 1] = y
+            prev[q, 2] = z
+        D[f] += np.sqrt(m)
+
+
+@njit(cache=True)
+def _mean_shift(pos, pos_prev, alive, u):
+    """Mean displacement of the live fish's centres since ``pos_prev`` (then set to ``pos``) into ``u``
+    (3,) m: any vector common to all fish keeps the bounds valid; this one makes a school's shared
+    cruise cost nothing."""
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    n = 0
+    for f in range(pos.shape[0]):
+        if alive[f]:
+            sx += pos[f, 0] - pos_prev[f, 0]
+            sy += pos[f, 1] - pos_prev[f, 1]
+            sz += pos[f, 2] - pos_prev[f, 2]
+            n += 1
+        pos_prev[f, 0] = pos[f, 0]
+        pos_prev[f, 1] = pos[f, 1]
+        pos_prev[f, 2] = pos[f, 2]
+    n = max(n, 1)
+    u[0] = sx / n
+    u[1] = sy / n
+    u[2] = sz / n
+
+
+@njit(cache=True)
+def _top2(D, alive):
+    """Sum of the two largest ``D`` of live fish, m (NaN if any is not finite)."""
+    a = 0.0
+    b = 0.0
+    for f in range(D.shape[0]):
+        if alive[f]:
+            d = D[f]
+            if not np.isfinite(d):
+                return np.nan
+            if d > a:
+                b = a
+                a = d
+            elif d > b:
+                b = d
+    return a + b
+
+
+@njit(cache=True, parallel=True)
+def _sphere_scan(ball, idx, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
+    """Fish pairs whose bounding spheres ``ball`` (M, 4) (live fish, in cell order; ``idx`` (M,) their
+    fish numbers) are closer than ``skin`` m, each once (i < j), through a cell list over the centres
+    (cell ≥ 2·max R + skin: the 27 cells around a centre hold every candidate). Reading the spheres in
+    cell order keeps a large school's neighbours in cache. ``fill`` False: count per sphere into
+    ``offs``; True: write the pairs from ``offs[q]`` on, with their sphere gap ``gap`` m (a lower bound
+    of their surface gap)."""
+    for q in prange(ball.shape[0]):
+        i = idx[q]
+        bx = ball[q, 0]
+        by = ball[q, 1]
+        bz = ball[q, 2]
+        br = ball[q, 3] + skin
+        cx = min(max(int((bx - lo[0]) / cell), 0), dims[0] - 1)
+        cy = min(max(int((by - lo[1]) / cell), 0), dims[1] - 1)
+        cz = min(max(int((bz - lo[2]) / cell), 0), dims[2] - 1)
+        k = offs[q] if fill else 0
         for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
             for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
                 for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
                     e = (ax * dims[1] + ay) * dims[2] + az
                     for p in range(start[e], start[e + 1]):
-                        j = order[p]
-                        if j <= i or not alive[j]:
+                        j = idx[p]
+                        if j <= i:
                             continue
-                        r = ball[i, 3] + ball[j, 3] + skin
-                        if ((ball[j, 0] - ball[i, 0]) ** 2 + (ball[j, 1] - ball[i, 1]) ** 2
-                                + (ball[j, 2] - ball[i, 2]) ** 2) >= r * r:
+                        r = br + ball[p, 3]
+                        d2 = (ball[p, 0] - bx) ** 2 + (ball[p, 1] - by) ** 2 + (ball[p, 2] - bz) ** 2
+                        if d2 >= r * r:
                             continue
                         if fill:
                             pi[k] = i
                             pj[k] = j
+                            gap[k] = np.sqrt(d2) - ball[q, 3] - ball[p, 3]
                         k += 1
         if not fill:
-            offs[i] = k
+            offs[q] = k
 
 
 @njit(cache=True, inline="always")
-def _pair_hits(i, j, pts, pstart, rad, sph, half, fill, k0, a_out, b_out, fi, fj, vec, at, rsum):
+def _pair_hits(i, j, pts, pstart, rad, sph, half, tau, fill, k0, a_out, b_out, fi, fj, vec, at, rsum):
     """Overlapping segment pairs of fish i and j: their bounding spheres first, then each chunk's
     against the other fish's, then chunk against chunk, then each segment of one chunk against the
     other chunk's sphere, then midpoint bounds (``half`` (F,) m: each fish's longest half segment),
-    then the exact capsule test. Returns their count; ``fill``: also writes them from ``k0`` on."""
+    then the exact capsule test. Returns their count and a lower bound of the two surfaces' gap, m
+    (the least over the tests of distance less radii: each bounds the capsules below it). A test
+    descends where that gap is below ``tau`` m, not only below 0, so the bound is close to the true
+    gap where it is small. ``fill``: also writes the pairs from ``k0`` on."""
     x = sph[i]
     y = sph[j]
     r = x[0, 3] + y[0, 3]
-    if (x[0, 0] - y[0, 0]) ** 2 + (x[0, 1] - y[0, 1]) ** 2 + (x[0, 2] - y[0, 2]) ** 2 >= r * r:
-        return 0
+    d2 = (x[0, 0] - y[0, 0]) ** 2 + (x[0, 1] - y[0, 1]) ** 2 + (x[0, 2] - y[0, 2]) ** 2
+    if d2 >= (r + tau) ** 2:
+        return 0, np.sqrt(d2) - r
+    lb = np.inf
     ni = pstart[i + 1] - pstart[i] - 1
     nj = pstart[j + 1] - pstart[j] - 1
     k = k0
     for ci in range(1, CHUNKS + 1):
+        if x[ci, 3] < 0.0:
+            continue
         r = x[ci, 3] + y[0, 3]
-        if x[ci, 3] < 0.0 or (x[ci, 0] - y[0, 0]) ** 2 + (x[ci, 1] - y[0, 1]) ** 2 + (x[ci, 2] - y[0, 2]) ** 2 >= r * r:
+        d2 = (x[ci, 0] - y[0, 0]) ** 2 + (x[ci, 1] - y[0, 1]) ** 2 + (x[ci, 2] - y[0, 2]) ** 2
+        if d2 >= (r + tau) ** 2:
+            lb = min(lb, np.sqrt(d2) - r)
             continue
         for cj in range(1, CHUNKS + 1):
+            if y[cj, 3] < 0.0:
+                continue
             r = x[ci, 3] + y[cj, 3]
-            if (y[cj, 3] < 0.0 or (x[ci, 0] - y[cj, 0]) ** 2 + (x[ci, 1] - y[cj, 1]) ** 2
-                    + (x[ci, 2] - y[cj, 2]) ** 2 >= r * r):
+            d2 = (x[ci, 0] - y[cj, 0]) ** 2 + (x[ci, 1] - y[cj, 1]) ** 2 + (x[ci, 2] - y[cj, 2]) ** 2
+            if d2 >= (r + tau) ** 2:
+                lb = min(lb, np.sqrt(d2) - r)
                 continue
             for u in range(_chunk(ni, ci - 1), _chunk(ni, ci)):
                 qa = pstart[i] + u
@@ -392,18 +474,24 @@ def _pair_hits(i, j, pts, pstart, rad, sph, half, fill, k0, a_out, b_out, fi, fj
                 az = 0.5 * (pts[qa, 2] + pts[qa + 1, 2])
                 # segment a (within half[i] of its midpoint, plus its radius) against chunk cj's sphere
                 r = half[i] + rad[a] + y[cj, 3]
-                if (ax - y[cj, 0]) ** 2 + (ay - y[cj, 1]) ** 2 + (az - y[cj, 2]) ** 2 >= r * r:
+                d2 = (ax - y[cj, 0]) ** 2 + (ay - y[cj, 1]) ** 2 + (az - y[cj, 2]) ** 2
+                if d2 >= (r + tau) ** 2:
+                    lb = min(lb, np.sqrt(d2) - r)
                     continue
                 for v in range(_chunk(nj, cj - 1), _chunk(nj, cj)):
                     qb = pstart[j] + v
                     b = qb - j
                     rr = rad[a] + rad[b]
                     r = rr + half[i] + half[j]
-                    if ((ax - 0.5 * (pts[qb, 0] + pts[qb + 1, 0])) ** 2 + (ay - 0.5 * (pts[qb, 1] + pts[qb + 1, 1])) ** 2
-                            + (az - 0.5 * (pts[qb, 2] + pts[qb + 1, 2])) ** 2) >= r * r:
+                    d2 = ((ax - 0.5 * (pts[qb, 0] + pts[qb + 1, 0])) ** 2 + (ay - 0.5 * (pts[qb, 1] + pts[qb + 1, 1])) ** 2
+                          + (az - 0.5 * (pts[qb, 2] + pts[qb + 1, 2])) ** 2)
+                    if d2 >= (r + tau) ** 2:
+                        lb = min(lb, np.sqrt(d2) - r)
                         continue
                     gx, gy, gz, mx, my, mz = _gap(pts[qa], pts[qa + 1], pts[qb], pts[qb + 1])
-                    if gx * gx + gy * gy + gz * gz >= rr * rr:
+                    g2 = gx * gx + gy * gy + gz * gz
+                    lb = min(lb, np.sqrt(g2) - rr)
+                    if g2 >= rr * rr:
                         continue
                     if fill:
                         a_out[k] = a
@@ -414,31 +502,43 @@ def _pair_hits(i, j, pts, pstart, rad, sph, half, fill, k0, a_out, b_out, fi, fj
                         at[k, 0], at[k, 1], at[k, 2] = mx, my, mz
                         rsum[k] = rr
                     k += 1
-    return k - k0
+    return k - k0, lb
 
 
 @njit(cache=True, parallel=True)
-def _narrow_count(pi, pj, alive, active, pts, pstart, rad, sph, half, counts):
-    """Number of overlapping segment pairs of each listed fish pair (P,) into ``counts``; pairs with
-    a dead fish, or (``active`` non-empty) with neither fish active, count 0."""
-    e_i = np.zeros(0, np.int64)
-    e_v = np.zeros((0, 3))
-    e_r = np.zeros(0)
+def _due(pi, pj, alive, active, D, bound, due):
+    """``due[k]``: listed pair k (both fish alive; with ``active`` non-empty, one of them active) may
+    touch now: the two fish's motion since the rebuild, ``D`` (F,) m, has reached ``bound[k]`` m, the
+    lower bound of their surfaces' gap at its last check plus their motion then."""
     for k in prange(pi.shape[0]):
         i = pi[k]
         j = pj[k]
-        if not (alive[i] and alive[j]) or (active.shape[0] > 0 and not (active[i] or active[j])):
-            counts[k] = 0
-            continue
-        counts[k] = _pair_hits(i, j, pts, pstart, rad, sph, half, False, 0, e_i, e_i, e_i, e_i, e_v, e_v, e_r)
+        due[k] = (alive[i] and alive[j] and (active.shape[0] == 0 or active[i] or active[j])
+                  and D[i] + D[j] + SLACK >= bound[k])
 
 
 @njit(cache=True, parallel=True)
-def _narrow_fill(which, offs, pi, pj, pts, pstart, rad, sph, half, a_out, b_out, fi, fj, vec, at, rsum):
+def _narrow_count(sel, pi, pj, pts, pstart, rad, sph, half, tau, D, bound, counts):
+    """Number of overlapping segment pairs of each listed fish pair ``sel`` (S,) into ``counts`` (S,),
+    and its new gap bound (the lower bound of the surface gap plus both fish's motion ``D``)."""
+    e_i = np.zeros(0, np.int64)
+    e_v = np.zeros((0, 3))
+    e_r = np.zeros(0)
+    for q in prange(sel.shape[0]):
+        k = sel[q]
+        i = pi[k]
+        j = pj[k]
+        n, lb = _pair_hits(i, j, pts, pstart, rad, sph, half, tau, False, 0, e_i, e_i, e_i, e_i, e_v, e_v, e_r)
+        counts[q] = n
+        bound[k] = lb + D[i] + D[j]
+
+
+@njit(cache=True, parallel=True)
+def _narrow_fill(which, offs, pi, pj, pts, pstart, rad, sph, half, tau, a_out, b_out, fi, fj, vec, at, rsum):
     """Write the overlapping segment pairs of the fish pairs ``which`` from ``offs`` on (see _pair_hits)."""
     for q in prange(which.shape[0]):
         k = which[q]
-        _pair_hits(pi[k], pj[k], pts, pstart, rad, sph, half, True, offs[q], a_out, b_out, fi, fj, vec, at, rsum)
+        _pair_hits(pi[k], pj[k], pts, pstart, rad, sph, half, tau, True, offs[q], a_out, b_out, fi, fj, vec, at, rsum)
 
 
 # --------------------------------------------------------------------------- response
@@ -510,9 +610,13 @@ class _Packed:
 
     pstart (F+1,) int64: first backbone point of each fish in the packed points (its segments start
     at ``pstart[f] − f``); rad (S,) m, each segment's radius; mass (F,) kg; offsets (G+1,): first
-    global fish of each group; everyone (F,): 0..F−1; sph (F, 1 + CHUNKS, 4): the bounding spheres
-    of this step (the fish's, then its chunks'); half (F,) m, each fish's longest half segment; drift (F,) m; the fish-pair list (pi, pj) with the spheres it was
-    built from (c0, R0) and its skin, m.
+    global fish of each group; everyone (F,): 0..F−1; sph (F, 1 + CHUNKS, 4): bounding spheres (the
+    fish's, then its chunks'), current for the fish of the last check; half (F,) m, each fish's
+    longest half segment; buf (Q, 3): the packed points of several groups; prev (Q, 3) m and pos_prev
+    (F, 3) m: the points and centres when last seen; u (3,) m: this step's common translation; alive0
+    (F,): the live fish at the last rebuild; D (F,) m, each fish's motion since (:func:`_motion`); the
+    fish-pair list (pi, pj) of the rebuild with each pair's gap bound (P,) m (:func:`_due`); skin and
+    tau (the checks' margin, :func:`_pair_hits`), m.
     """
 
     key: tuple
@@ -523,12 +627,17 @@ class _Packed:
     everyone: np.ndarray
     sph: np.ndarray
     half: np.ndarray
-    drift: np.ndarray
-    c0: np.ndarray
-    R0: np.ndarray
+    buf: np.ndarray
+    prev: np.ndarray
+    pos_prev: np.ndarray
+    alive0: np.ndarray
+    D: np.ndarray
+    u: np.ndarray
     pi: np.ndarray
     pj: np.ndarray
+    bound: np.ndarray
     skin: float
+    tau: float
     stale: bool = True
 
 
@@ -545,24 +654,37 @@ class Contact:
         Largest number of searches a step (a shift can make a new overlap with a third fish).
     skin : float, BL of the shortest fish
         Broad phase: a list of the fish pairs whose bounding spheres (centre: the mean backbone point;
-        radius: the farthest backbone point plus the widest half-width) are closer than the skin (a
-        Verlet list), rebuilt once a centre moved plus its radius grew by ``skin/2`` since it was
-        built: no pair can have closed the gap unseen. Each step tests only listed pairs whose spheres
-        now intersect, then the spheres of ``CHUNKS`` chunks of consecutive segments of each, then the
-        capsules of two chunks that meet.
+        radius: the farthest chunk sphere, see :func:`_spheres`) are closer than the skin (a Verlet
+        list). Each fish's motion D since the list was built sums, step by step, the farthest any of
+        its backbone points moved less the school's mean translation of that step; two surfaces close
+        by at most the sum of their fish's D. The list is rebuilt once the two largest D reach the
+        skin: no unlisted pair can have closed its gap. Each listed pair keeps a lower bound of its
+        surface gap from its last check, plus both fish's D then; it is checked again (spheres of the
+        fish, of ``CHUNKS`` chunks of consecutive segments, single segments, capsules) only once the
+        two fish's D reach that sum, so pairs that cannot touch yet are skipped.
+    margin : float, BL of the shortest fish
+        A check descends from a sphere to what it holds where their gap is below the margin (not only
+        where they meet), so its gap bound is near the true gap for close pairs and they are skipped
+        longer; the overlaps found do not depend on it.
     """
 
-    def __init__(self, contact_time: float = 0.05, sweeps: int = 4, rounds: int = 32, skin: float = 0.25):
+    def __init__(self, contact_time: float = 0.05, sweeps: int = 4, rounds: int = 32, skin: float = 0.5,
+                 margin: float = 0.1):
         if not contact_time > 0:
             raise ValueError(f"contact_time must be > 0 s (got {contact_time})")
         if not skin > 0:
             raise ValueError(f"skin must be > 0 BL (got {skin})")
+        if not margin >= 0:
+            raise ValueError(f"margin must be ≥ 0 BL (got {margin})")
         self.contact_time = float(contact_time)
         self.sweeps = int(sweeps)
         self.rounds = max(int(rounds), 1)
         self.skin = float(skin)
+        self.margin = float(margin)
         self._pk: _Packed | None = None
         self.rebuilds = 0  # broad-phase rebuilds so far (the skin's effect, for benchmarks)
+        self.checks = 0  # fish pairs checked so far (the gap bounds' effect, for benchmarks)
+        self.pairs = (np.zeros(0, np.int64), np.zeros(0, np.int64))  # the last step's first search, for tests
 
     # -- packing -------------------------------------------------------------
     def _pack(self, groups) -> _Packed:
@@ -576,60 +698,98 @@ class Contact:
         rad = np.concatenate([(np.asarray(g.length)[:, None] * half_widths(g)[None, :]).reshape(-1) for g in groups]
                              + [np.zeros(0)])
         mass = np.concatenate([fish_mass(g) for g in groups] + [np.zeros(0)])
-        F = npts.size
+        F, Q = npts.size, int(pstart[-1])
         lmin = min((float(np.min(g.length)) for g in groups if g.n), default=0.0)
         self._pk = _Packed(key, pstart, rad, mass, np.cumsum([0] + [g.n for g in groups]), np.arange(F),
-                           np.zeros((F, 1 + CHUNKS, 4)), np.zeros(F), np.zeros(F), np.zeros((F, 3)), np.zeros(F),
-                           np.zeros(0, np.int64), np.zeros(0, np.int64), self.skin * lmin)
+                           np.zeros((F, 1 + CHUNKS, 4)), np.zeros(F), np.zeros((Q if len(groups) > 1 else 0, 3)),
+                           np.zeros((Q, 3)), np.zeros((F, 3)), np.zeros(F, np.bool_), np.zeros(F), np.zeros(3),
+                           np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), self.skin * lmin,
+                           self.margin * lmin)
         return self._pk
 
     @staticmethod
-    def _points(groups) -> np.ndarray:
-        """Backbone points of every fish, (Q, 3) m: a view of one group's backbone, else a packed copy."""
+    def _points(groups, pk: _Packed) -> np.ndarray:
+        """Backbone points of every fish, (Q, 3) m: a view of one group's backbone, else packed into ``pk.buf``."""
         if len(groups) == 1:
             return groups[0].backbone.reshape(-1, 3)
-        return np.concatenate([g.backbone.reshape(-1, 3) for g in groups])
+        return np.concatenate([g.backbone.reshape(-1, 3) for g in groups], out=pk.buf)
 
-    def _broad(self, pk: _Packed, alive: np.ndarray) -> None:
-        """Rebuild the fish-pair list from the current spheres."""
+    @staticmethod
+    def _centres(groups) -> np.ndarray:
+        """Centre of every fish, (F, 3) m."""
+        if len(groups) == 1:
+            return groups[0].position
+        return np.concatenate([g.position for g in groups])
+
+    def _broad(self, pk: _Packed, pts, pos, alive: np.ndarray) -> bool:
+        """Rebuild the fish-pair list from the current spheres (left in ``pk.sph``); False if a fish is
+        not finite (nothing rebuilt)."""
+        _spheres(pk.everyone, pts, pk.pstart, pk.rad, pk.sph, pk.half)
+        if not np.isfinite(pk.sph[:, 0]).all():
+            return False
         live = np.flatnonzero(alive)
-        ball = np.ascontiguousarray(pk.sph[:, 0])
-        c = np.ascontiguousarray(ball[live, :3])
-        lo, cell, dims = grid(c, 2.0 * float(ball[live, 3].max()) + pk.skin, per_point=16)
+        ball = pk.sph[live, 0]
+        c = np.ascontiguousarray(ball[:, :3])
+        lo, cell, dims = grid(c, 2.0 * float(ball[:, 3].max()) + pk.skin, per_point=16)
         start, order = build_cells(c, lo, cell, dims)
-        order = live[order]  # fish indices in cell order
-        offs = np.zeros(alive.size, np.int64)
-        e = np.zeros(0, np.int64)
-        _sphere_scan(ball, alive, pk.skin, lo, cell, dims, start, order, offs, False, e, e)
+        ball, idx = np.ascontiguousarray(ball[order]), live[order]  # spheres and fish numbers in cell order
+        offs = np.zeros(idx.size, np.int64)
+        e, ev = np.zeros(0, np.int64), np.zeros(0)
+        _sphere_scan(ball, idx, pk.skin, lo, cell, dims, start, offs, False, e, e, ev)
         counts = offs.copy()
         offs[0] = 0
         np.cumsum(counts[:-1], out=offs[1:])
         total = int(counts.sum())
-        pk.pi, pk.pj = np.empty(total, np.int64), np.empty(total, np.int64)
-        _sphere_scan(ball, alive, pk.skin, lo, cell, dims, start, order, offs, True, pk.pi, pk.pj)
-        pk.c0[:] = ball[:, :3]
-        pk.R0[:] = ball[:, 3]
+        pk.pi, pk.pj, pk.bound = np.empty(total, np.int64), np.empty(total, np.int64), np.empty(total)
+        _sphere_scan(ball, idx, pk.skin, lo, cell, dims, start, offs, True, pk.pi, pk.pj, pk.bound)
+        pk.prev[:] = pts
+        pk.pos_prev[:] = pos
+        pk.alive0[:] = alive
+        pk.D[:] = 0.0
+        pk.u[:] = 0.0
         pk.stale = False
         self.rebuilds += 1
+        return True
 
-    @staticmethod
-    def _narrow(pk: _Packed, pts, alive, active):
-        """Overlapping segment pairs of listed fish pairs (``active`` (F,) bool or empty: all):
-        segment indices a, b, fish fi < fj, gap vector and point (P, 3), radii sums (P,)."""
-        counts = np.empty(pk.pi.size, np.int64)
-        _narrow_count(pk.pi, pk.pj, alive, active, pts, pk.pstart, pk.rad, pk.sph, pk.half, counts)
-        which = np.flatnonzero(counts)
-        n = counts[which]
+    def _narrow(self, pk: _Packed, pts, alive, active, fresh: bool):
+        """Overlapping segment pairs of the listed fish pairs that are due (``active`` (F,) bool or empty:
+        all), each check renewing the pair's gap bound; ``fresh``: every fish's spheres are current.
+        Returns segment indices a, b, fish fi < fj, gap vector and point (P, 3), radii sums (P,)."""
+        due = np.empty(pk.pi.size, np.bool_)
+        _due(pk.pi, pk.pj, alive, active, pk.D, pk.bound, due)
+        sel = np.flatnonzero(due)
+        self.checks += sel.size
+        if not fresh and sel.size:
+            mark = np.zeros(alive.size, np.bool_)
+            mark[pk.pi[sel]] = True
+            mark[pk.pj[sel]] = True
+            _spheres(np.flatnonzero(mark), pts, pk.pstart, pk.rad, pk.sph, pk.half)
+        counts = np.empty(sel.size, np.int64)
+        _narrow_count(sel, pk.pi, pk.pj, pts, pk.pstart, pk.rad, pk.sph, pk.half, pk.tau, pk.D, pk.bound, counts)
+        hit = np.flatnonzero(counts)
+        which, n = sel[hit], counts[hit]
         offs = np.zeros(which.size, np.int64)
         np.cumsum(n[:-1], out=offs[1:])
         total = int(n.sum())
         a, b, fi, fj = (np.empty(total, np.int64) for _ in range(4))
         vec, at, rsum = np.empty((total, 3)), np.empty((total, 3)), np.empty(total)
         if total:
-            _narrow_fill(which, offs, pk.pi, pk.pj, pts, pk.pstart, pk.rad, pk.sph, pk.half, a, b, fi, fj, vec, at,
+            _narrow_fill(which, offs, pk.pi, pk.pj, pts, pk.pstart, pk.rad, pk.sph, pk.half, pk.tau, a, b, fi, fj, vec, at,
                          rsum)
         o = np.lexsort((b, a))  # the response then does not depend on how the pairs were found
-        return fi[o], fj[o], vec[o], at[o], rsum[o]
+        return a[o], b[o], fi[o], fj[o], vec[o], at[o], rsum[o]
+
+    def _moved(self, pk: _Packed, groups, which, alive) -> tuple[bool, bool]:
+        """Add the motion of the fish ``which`` since last seen, and rebuild once the two largest motions
+        since the last rebuild reach the skin (an unlisted pair might then touch). Returns (finite, rebuilt)."""
+        pts = self._points(groups, pk)
+        _motion(which, pts, pk.prev, pk.pstart, pk.u, pk.D)
+        top = _top2(pk.D, alive)
+        if not np.isfinite(top):
+            return False, False
+        if top + SLACK >= pk.skin:
+            return self._broad(pk, pts, self._centres(groups), alive), True
+        return True, False
 
     # -- the stage -------------------------------------------------------------
     def resolve(self, groups, dt: float) -> int:
@@ -644,24 +804,34 @@ class Contact:
         """
         groups = list(groups)
         alive = np.concatenate([np.asarray(g.alive, bool) for g in groups] + [np.zeros(0, bool)])
+        e = np.zeros(0, np.int64)
+        self.pairs = (e, e)
         if np.count_nonzero(alive) < 2:
             return 0
         pk = self._pack(groups)
-        found, active, which = 0, np.zeros(0, np.bool_), pk.everyone
+        if pk.stale or (alive & ~pk.alive0).any():  # new groups, or a fish came alive: unlisted
+            if not self._broad(pk, self._points(groups, pk), self._centres(groups), alive):
+                return 0  # a non-finite fish: the check that follows names it
+            fresh = True
+        else:
+            _mean_shift(self._centres(groups), pk.pos_prev, alive, pk.u)
+            ok, fresh = self._moved(pk, groups, pk.everyone, alive)
+            if not ok:
+                return 0
+        found, active = 0, np.zeros(0, np.bool_)
         for k in range(self.rounds):
-            pts = self._points(groups)
-            _spheres(which, pts, pk.pstart, pk.rad, pk.sph, pk.half, pk.c0, pk.R0, pk.drift)
-            if not np.isfinite(pk.sph[which, 0]).all():
-                return found  # a non-finite fish: the check that follows names it
-            if pk.stale or 2.0 * float(pk.drift[alive].max()) > pk.skin:
-                self._broad(pk, alive)
-            fi, fj, vec, at, rsum = self._narrow(pk, pts, alive, active)
+            a, b, fi, fj, vec, at, rsum = self._narrow(pk, self._points(groups, pk), alive, active, fresh)
             if fi.size == 0:
                 break
-            found = found or int(fi.size)
+            if k == 0:
+                found, self.pairs = int(fi.size), (a, b)
             which = self._respond(groups, pk, fi, fj, vec, at, rsum, impulses=k == 0)
             active = np.zeros(alive.size, np.bool_)
             active[which] = True
+            pk.u[:] = 0.0  # only the fish just shifted moved: no common translation
+            ok, fresh = self._moved(pk, groups, which, alive)
+            if not ok:
+                break
         return found
 
     def _respond(self, groups, pk: _Packed, fi, fj, vec, at, rsum, impulses: bool) -> np.ndarray:

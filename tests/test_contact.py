@@ -4,6 +4,7 @@ overlap left, events recorded)."""
 
 import numpy as np
 import pytest
+from numba import njit
 
 from school import contact
 from school.measure import overlap
@@ -124,8 +125,9 @@ def test_contact_response_conserves_momentum_exactly_and_leaves_no_overlap():
 
 
 def test_response_search_finds_exactly_the_overlaps_the_measure_finds():
-    """The response's own search (bounding spheres of fish and chunks, a Verlet list of fish pairs) finds
-    the same overlapping segment pairs as the measurement's segment cell list, across two groups."""
+    """The response's own search (bounding spheres of fish and chunks, a Verlet list of fish pairs, gap
+    bounds) finds the same overlapping segment pairs as the measurement's segment cell list, across two
+    groups."""
     rng = np.random.default_rng(7)
     sim = Simulation(dt=0.002, contact=False)
     g = crowd(sim, 40, rng, spread=0.4)
@@ -134,15 +136,67 @@ def test_response_search_finds_exactly_the_overlaps_the_measure_finds():
     groups = [g, p]
     c = contact.Contact()
     pk = c._pack(groups)
-    pts = c._points(groups)
+    pts = c._points(groups, pk)
     alive = np.ones(48, bool)
-    contact._spheres(pk.everyone, pts, pk.pstart, pk.rad, pk.sph, pk.half, pk.c0, pk.R0, pk.drift)
-    c._broad(pk, alive)
-    fi, fj, vec, at, rsum = c._narrow(pk, pts, alive, np.zeros(0, bool))
+    assert c._broad(pk, pts, c._centres(groups), alive)
+    a, b, fi, fj, vec, at, rsum = c._narrow(pk, pts, alive, np.zeros(0, bool), fresh=True)
     o = overlap(groups)
     assert o.count > 10 and fi.size == o.count
     assert np.unique(np.stack([fi, fj], axis=1), axis=0).tolist() == o.fish_pairs.tolist()
     assert np.all(np.linalg.norm(vec, axis=1) < rsum)
+    first_seg = pk.pstart[:-1] - np.arange(48)  # each fish's first segment
+    fish_of = lambda s: np.searchsorted(first_seg, s, side="right") - 1  # noqa: E731
+    assert np.all(fish_of(a) == fi) and np.all(fish_of(b) == fj)
+
+
+@njit(cache=True)
+def _all_pairs(pts, pstart, rad):
+    """Every segment pair of two different fish whose capsules intersect, by testing all of them (no
+    culling at all): rows (segment a, segment b), a of the lower-numbered fish."""
+    F = pstart.shape[0] - 1
+    out = []
+    for i in range(F):
+        for j in range(i + 1, F):
+            for qa in range(pstart[i], pstart[i + 1] - 1):
+                for qb in range(pstart[j], pstart[j + 1] - 1):
+                    gx, gy, gz, _, _, _ = contact._gap(pts[qa], pts[qa + 1], pts[qb], pts[qb + 1])
+                    rr = rad[qa - i] + rad[qb - j]
+                    if gx * gx + gy * gy + gz * gz < rr * rr:
+                        out.append((qa - i, qb - j))
+    return out
+
+
+def test_stage_finds_every_overlap_of_a_dense_school_over_many_steps():
+    """Exactness of the skipping: a dense random school of swimmers and point agents, thrashing, over
+    400 steps. Before each contact stage, a brute-force test of every segment pair of every two fish
+    lists the intersecting capsules; the stage's first search must find exactly that set, step after
+    step, while its gap bounds skip pair checks (a crowd this dense and wild needs most of them) and its
+    list is rebuilt many times."""
+    rng = np.random.default_rng(11)
+    sim = Simulation(dt=0.004, contact=False)
+    g = crowd(sim, 36, rng, spread=0.5)
+    g.commands.frequency[:] = rng.uniform(2.0, 6.0, g.n)
+    p = sim.add(PointGroup("pts", 8, length=L, speed=0.5, position=rng.uniform(-0.3, 0.3, (8, 3)) * [1, 1, 0.2],
+                           heading=rng.standard_normal((8, 3)) * [1, 1, 0.1]))
+    groups = [g, p]
+    c = contact.Contact()
+    steps, touching, listed = 400, 0, 0
+    for k in range(steps):
+        if k % 50 == 0:  # new turns: the school keeps crowding in
+            g.commands.bias[:] = rng.uniform(-4.0, 4.0, g.n)
+        for grp in groups:
+            grp.step(sim.dt)
+        pk = c._pack(groups)
+        want = _all_pairs(np.concatenate([x.backbone.reshape(-1, 3) for x in groups]), pk.pstart, pk.rad)
+        n = c.resolve(groups, sim.dt)
+        listed += c._pk.pi.size
+        got = sorted(zip(c.pairs[0].tolist(), c.pairs[1].tolist()))
+        assert got == sorted(want), k
+        assert n == len(want)
+        touching += n > 0
+    assert touching > steps // 4  # contacts all along
+    assert c.rebuilds >= 10
+    assert listed - c.checks > 10000  # the skipping was exercised thousands of times
 
 
 def test_contact_stage_pushes_apart_and_records_events():

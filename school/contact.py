@@ -325,29 +325,34 @@ def _spheres(which, pts, pstart, rad, sph, half):
 
 
 @njit(cache=True, parallel=True)
-def _motion(which, pts, prev, pstart, u, D):
-    """Add to ``D[f]`` m the farthest any backbone point of fish f of ``which`` moved since ``prev``
-    (its points when last seen, then set to the current ones), less the common translation ``u`` (3,)
-    m. Every point of its capsules (convex combinations of two backbone points, radii fixed) has then
-    moved at most ``D[f]`` since ``D`` was zeroed, relative to any other fish's moved at most its own."""
+def _motion(ranks, pts, pstart, perm, prev, pstart_r, u, D):
+    """Add to ``D[r]`` m the farthest any backbone point of the fish of rank r (of ``ranks``; fish
+    ``perm[r]``, its points ``pstart[f]:pstart[f+1]`` of ``pts``) moved since ``prev`` (its points when
+    last seen, in rank order from ``pstart_r[r]``, then set to the current ones), less the common
+    translation ``u`` (3,) m. Every point of its capsules (convex combinations of two backbone points,
+    radii fixed) has then moved at most ``D[r]`` since ``D`` was zeroed, relative to any other fish's
+    moved at most its own."""
     ux = u[0]
     uy = u[1]
     uz = u[2]
-    for w in prange(which.shape[0]):
-        f = which[w]
+    for w in prange(ranks.shape[0]):
+        r = ranks[w]
+        f = perm[r]
+        q0 = pstart[f]
+        p0 = pstart_r[r]
         m = 0.0
-        for q in range(pstart[f], pstart[f + 1]):
-            x = pts[q, 0]
-            y = pts[q, 1]
-            z = pts[q, 2]
-            dx = x - prev[q, 0] - ux
-            dy = y - prev[q, 1] - uy
-            dz = z - prev[q, 2] - uz
+        for t in range(pstart[f + 1] - q0):
+            x = pts[q0 + t, 0]
+            y = pts[q0 + t, 1]
+            z = pts[q0 + t, 2]
+            dx = x - prev[p0 + t, 0] - ux
+            dy = y - prev[p0 + t, 1] - uy
+            dz = z - prev[p0 + t, 2] - uz
             m = max(m, dx * dx + dy * dy + dz * dz)
-            prev[q, 0] = x
-            prev[q, 1] = y
-            prev[q, 2] = z
-        D[f] += np.sqrt(m)
+            prev[p0 + t, 0] = x
+            prev[p0 + t, 1] = y
+            prev[p0 + t, 2] = z
+        D[r] += np.sqrt(m)
 
 
 @njit(cache=True)
@@ -393,42 +398,56 @@ def _top2(D, alive):
 
 
 @njit(cache=True, parallel=True)
-def _sphere_scan(ball, idx, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
-    """Fish pairs whose bounding spheres ``ball`` (M, 4) (live fish, in cell order; ``idx`` (M,) their
-    fish numbers) are closer than ``skin`` m, each once (i < j), through a cell list over the centres
-    (cell ≥ 2·max R + skin: the 27 cells around a centre hold every candidate). Reading the spheres in
-    cell order keeps a large school's neighbours in cache. ``fill`` False: count per sphere into
-    ``offs``; True: write the pairs from ``offs[q]`` on, with their sphere gap ``gap`` m (a lower bound
-    of their surface gap)."""
-    for q in prange(ball.shape[0]):
-        i = idx[q]
-        bx = ball[q, 0]
-        by = ball[q, 1]
-        bz = ball[q, 2]
-        br = ball[q, 3] + skin
+def _sphere_scan(ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
+    """Fish pairs whose bounding spheres ``ball`` (M, 4) (in cell order: rank r is the r-th) are closer
+    than ``skin`` m, each once (ranks i < j), through a cell list over the centres (cell ≥ 2·max R +
+    skin: the 27 cells around a centre hold every candidate; ``start`` (cells + 1,) the first rank of
+    each). ``fill`` False: count per rank into ``offs``; True: write the pairs from ``offs[i]`` on, with
+    their sphere gap ``gap`` m (a lower bound of their surface gap)."""
+    for i in prange(ball.shape[0]):
+        bx = ball[i, 0]
+        by = ball[i, 1]
+        bz = ball[i, 2]
+        br = ball[i, 3] + skin
         cx = min(max(int((bx - lo[0]) / cell), 0), dims[0] - 1)
         cy = min(max(int((by - lo[1]) / cell), 0), dims[1] - 1)
         cz = min(max(int((bz - lo[2]) / cell), 0), dims[2] - 1)
-        k = offs[q] if fill else 0
+        k = offs[i] if fill else 0
         for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
             for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
                 for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
                     e = (ax * dims[1] + ay) * dims[2] + az
-                    for p in range(start[e], start[e + 1]):
-                        j = idx[p]
-                        if j <= i:
-                            continue
-                        r = br + ball[p, 3]
-                        d2 = (ball[p, 0] - bx) ** 2 + (ball[p, 1] - by) ** 2 + (ball[p, 2] - bz) ** 2
+                    for j in range(max(start[e], i + 1), start[e + 1]):
+                        r = br + ball[j, 3]
+                        d2 = (ball[j, 0] - bx) ** 2 + (ball[j, 1] - by) ** 2 + (ball[j, 2] - bz) ** 2
                         if d2 >= r * r:
                             continue
                         if fill:
                             pi[k] = i
                             pj[k] = j
-                            gap[k] = np.sqrt(d2) - ball[q, 3] - ball[p, 3]
+                            gap[k] = np.sqrt(d2) - ball[i, 3] - ball[j, 3]
                         k += 1
         if not fill:
-            offs[q] = k
+            offs[i] = k
+
+
+@njit(cache=True)
+def _incidence(pi, pj, n):
+    """For each of ``n`` ranks, the listed pairs it is in: CSR offsets (n+1,) and pair indices (2P,)."""
+    start = np.zeros(n + 1, np.int64)
+    for k in range(pi.shape[0]):
+        start[pi[k] + 1] += 1
+        start[pj[k] + 1] += 1
+    for r in range(n):
+        start[r + 1] += start[r]
+    fill = start[:-1].copy()
+    inc = np.empty(2 * pi.shape[0], np.int64)
+    for k in range(pi.shape[0]):
+        inc[fill[pi[k]]] = k
+        fill[pi[k]] += 1
+        inc[fill[pj[k]]] = k
+        fill[pj[k]] += 1
+    return start, inc
 
 
 @njit(cache=True, inline="always")
@@ -506,39 +525,66 @@ def _pair_hits(i, j, pts, pstart, rad, sph, half, tau, fill, k0, a_out, b_out, f
 
 
 @njit(cache=True, parallel=True)
-def _due(pi, pj, alive, active, D, bound, due):
-    """``due[k]``: listed pair k (both fish alive; with ``active`` non-empty, one of them active) may
-    touch now: the two fish's motion since the rebuild, ``D`` (F,) m, has reached ``bound[k]`` m, the
-    lower bound of their surfaces' gap at its last check plus their motion then."""
+def _due(pi, pj, alive, D, bound, due):
+    """``due[k]``: listed pair k (both fish alive) may touch now: the two fish's motion since the
+    rebuild, ``D`` m, has reached ``bound[k]`` m, the lower bound of their surfaces' gap at its last
+    check plus their motion then. All by rank."""
     for k in prange(pi.shape[0]):
         i = pi[k]
         j = pj[k]
-        due[k] = (alive[i] and alive[j] and (active.shape[0] == 0 or active[i] or active[j])
-                  and D[i] + D[j] + SLACK >= bound[k])
+        due[k] = alive[i] and alive[j] and D[i] + D[j] + SLACK >= bound[k]
+
+
+@njit(cache=True)
+def _due_of(ranks, inc_start, inc, pi, pj, alive, active, D, bound):
+    """The due pairs (see :func:`_due`) with a fish of ``ranks`` (``active`` (M,) bool marks them), each once."""
+    out = []
+    for r in ranks:
+        for t in range(inc_start[r], inc_start[r + 1]):
+            k = inc[t]
+            i = pi[k]
+            j = pj[k]
+            other = j if i == r else i
+            if other < r and active[other]:
+                continue  # listed under the other rank
+            if alive[i] and alive[j] and D[i] + D[j] + SLACK >= bound[k]:
+                out.append(k)
+    return np.array(out, np.int64)
+
+
+@njit(cache=True, inline="always")
+def _ordered(k, pi, pj, perm):
+    """Pair k's ranks, the fish of lower number first (its capsules are the first of each test)."""
+    i = pi[k]
+    j = pj[k]
+    if perm[i] > perm[j]:
+        return j, i
+    return i, j
 
 
 @njit(cache=True, parallel=True)
-def _narrow_count(sel, pi, pj, pts, pstart, rad, sph, half, tau, D, bound, counts):
-    """Number of overlapping segment pairs of each listed fish pair ``sel`` (S,) into ``counts`` (S,),
-    and its new gap bound (the lower bound of the surface gap plus both fish's motion ``D``)."""
+def _narrow_count(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound, counts):
+    """Number of overlapping segment pairs of each listed pair ``sel`` (S,) into ``counts`` (S,), and
+    its new gap bound (the lower bound of the surface gap plus both fish's motion ``D``). Ranks: points,
+    radii, spheres in rank order."""
     e_i = np.zeros(0, np.int64)
     e_v = np.zeros((0, 3))
     e_r = np.zeros(0)
     for q in prange(sel.shape[0]):
         k = sel[q]
-        i = pi[k]
-        j = pj[k]
+        i, j = _ordered(k, pi, pj, perm)
         n, lb = _pair_hits(i, j, pts, pstart, rad, sph, half, tau, False, 0, e_i, e_i, e_i, e_i, e_v, e_v, e_r)
         counts[q] = n
         bound[k] = lb + D[i] + D[j]
 
 
 @njit(cache=True, parallel=True)
-def _narrow_fill(which, offs, pi, pj, pts, pstart, rad, sph, half, tau, a_out, b_out, fi, fj, vec, at, rsum):
-    """Write the overlapping segment pairs of the fish pairs ``which`` from ``offs`` on (see _pair_hits)."""
+def _narrow_fill(which, offs, pi, pj, perm, pts, pstart, rad, sph, half, tau, a_out, b_out, fi, fj, vec, at, rsum):
+    """Write the overlapping segment pairs of the listed pairs ``which`` from ``offs`` on (see
+    _pair_hits; segment and fish indices by rank)."""
     for q in prange(which.shape[0]):
-        k = which[q]
-        _pair_hits(pi[k], pj[k], pts, pstart, rad, sph, half, tau, True, offs[q], a_out, b_out, fi, fj, vec, at, rsum)
+        i, j = _ordered(which[q], pi, pj, perm)
+        _pair_hits(i, j, pts, pstart, rad, sph, half, tau, True, offs[q], a_out, b_out, fi, fj, vec, at, rsum)
 
 
 # --------------------------------------------------------------------------- response
@@ -604,40 +650,66 @@ def _respond(fi, fj, vec, mid, rsum, mass, com, vel_imp, spin_imp, shift, deepes
             shift[j, 2] -= wj * over * gz / g
 
 
+@njit(cache=True, parallel=True)
+def _gather(perm, start, src, start_r, dst):
+    """Rows ``start[f]:start[f+1]`` of ``src`` for f = ``perm[r]``, into ``dst`` from ``start_r[r]`` on."""
+    for r in prange(perm.shape[0]):
+        f = perm[r]
+        q0 = start[f]
+        p0 = start_r[r]
+        for t in range(start[f + 1] - q0):
+            for c in range(src.shape[1]):
+                dst[p0 + t, c] = src[q0 + t, c]
+
+
 @dataclass
 class _Packed:
     """What the contact stage keeps of a set of groups between steps (rebuilt when the groups change).
 
-    pstart (F+1,) int64: first backbone point of each fish in the packed points (its segments start
-    at ``pstart[f] − f``); rad (S,) m, each segment's radius; mass (F,) kg; offsets (G+1,): first
-    global fish of each group; everyone (F,): 0..F−1; sph (F, 1 + CHUNKS, 4): bounding spheres (the
-    fish's, then its chunks'), current for the fish of the last check; half (F,) m, each fish's
-    longest half segment; buf (Q, 3): the packed points of several groups; prev (Q, 3) m and pos_prev
-    (F, 3) m: the points and centres when last seen; u (3,) m: this step's common translation; alive0
-    (F,): the live fish at the last rebuild; D (F,) m, each fish's motion since (:func:`_motion`); the
-    fish-pair list (pi, pj) of the rebuild with each pair's gap bound (P,) m (:func:`_due`); skin and
-    tau (the checks' margin, :func:`_pair_hits`), m.
+    By fish (F): pstart (F+1,) int64, first backbone point of each fish in the packed points (its
+    segments start at ``segstart[f] = pstart[f] − f``); rad (S,) m, each segment's radius; mass (F,)
+    kg; offsets (G+1,), first global fish of each group; buf (Q, 3), the packed points of several
+    groups; pos_prev (F, 3) m, the centres when last seen; u (3,) m, this step's common translation;
+    alive0 (F,), the live fish at the last rebuild; rank (F,), each fish's rank then (−1: dead).
+
+    By rank (the live fish of the last rebuild in cell order, so that neighbours in space are
+    neighbours in memory; the first ``nl`` rows are used): perm, the fish of each rank; pstart_r,
+    segstart_r, rad_r, as above; prev (Q, 3) m, the points when last seen (current after
+    :func:`_motion`); sph (F, 1 + CHUNKS, 4) and half (F,), the bounding spheres (the fish's, then its
+    chunks') and longest half segment, current for the fish of the last check; D (F,) m, each fish's
+    motion since the rebuild; alive_r. The fish-pair list (pi, pj) by rank with each pair's gap bound
+    (P,) m (:func:`_due`) and each rank's pairs (inc_start, inc). skin and tau (the checks' margin,
+    :func:`_pair_hits`), m.
     """
 
     key: tuple
     pstart: np.ndarray
+    segstart: np.ndarray
     rad: np.ndarray
     mass: np.ndarray
     offsets: np.ndarray
-    everyone: np.ndarray
+    buf: np.ndarray
+    pos_prev: np.ndarray
+    u: np.ndarray
+    alive0: np.ndarray
+    rank: np.ndarray
+    perm: np.ndarray
+    pstart_r: np.ndarray
+    segstart_r: np.ndarray
+    rad_r: np.ndarray
+    prev: np.ndarray
     sph: np.ndarray
     half: np.ndarray
-    buf: np.ndarray
-    prev: np.ndarray
-    pos_prev: np.ndarray
-    alive0: np.ndarray
     D: np.ndarray
-    u: np.ndarray
-    pi: np.ndarray
-    pj: np.ndarray
-    bound: np.ndarray
+    alive_r: np.ndarray
     skin: float
     tau: float
+    nl: int = 0
+    pi: np.ndarray = None
+    pj: np.ndarray = None
+    bound: np.ndarray = None
+    inc_start: np.ndarray = None
+    inc: np.ndarray = None
     stale: bool = True
 
 
@@ -655,13 +727,14 @@ class Contact:
     skin : float, BL of the shortest fish
         Broad phase: a list of the fish pairs whose bounding spheres (centre: the mean backbone point;
         radius: the farthest chunk sphere, see :func:`_spheres`) are closer than the skin (a Verlet
-        list). Each fish's motion D since the list was built sums, step by step, the farthest any of
-        its backbone points moved less the school's mean translation of that step; two surfaces close
-        by at most the sum of their fish's D. The list is rebuilt once the two largest D reach the
-        skin: no unlisted pair can have closed its gap. Each listed pair keeps a lower bound of its
-        surface gap from its last check, plus both fish's D then; it is checked again (spheres of the
-        fish, of ``CHUNKS`` chunks of consecutive segments, single segments, capsules) only once the
-        two fish's D reach that sum, so pairs that cannot touch yet are skipped.
+        list), the fish renumbered in cell order. Each fish's motion D since the list was built sums,
+        step by step, the farthest any of its backbone points moved less the school's mean translation
+        of that step; two surfaces close by at most the sum of their fish's D. The list is rebuilt
+        once the two largest D reach the skin: no unlisted pair can have closed its gap. Each listed
+        pair keeps a lower bound of its surface gap from its last check, plus both fish's D then; it
+        is checked again (spheres of the fish, of ``CHUNKS`` chunks of consecutive segments, single
+        segments, capsules) only once the two fish's D reach that sum, so pairs that cannot touch yet
+        are skipped.
     margin : float, BL of the shortest fish
         A check descends from a sphere to what it holds where their gap is below the margin (not only
         where they meet), so its gap bound is near the true gap for close pairs and they are skipped
@@ -700,11 +773,12 @@ class Contact:
         mass = np.concatenate([fish_mass(g) for g in groups] + [np.zeros(0)])
         F, Q = npts.size, int(pstart[-1])
         lmin = min((float(np.min(g.length)) for g in groups if g.n), default=0.0)
-        self._pk = _Packed(key, pstart, rad, mass, np.cumsum([0] + [g.n for g in groups]), np.arange(F),
-                           np.zeros((F, 1 + CHUNKS, 4)), np.zeros(F), np.zeros((Q if len(groups) > 1 else 0, 3)),
-                           np.zeros((Q, 3)), np.zeros((F, 3)), np.zeros(F, np.bool_), np.zeros(F), np.zeros(3),
-                           np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), self.skin * lmin,
-                           self.margin * lmin)
+        i64 = lambda n: np.zeros(n, np.int64)  # noqa: E731
+        self._pk = _Packed(key, pstart, pstart[:-1] - np.arange(F), rad, mass, np.cumsum([0] + [g.n for g in groups]),
+                           np.zeros((Q if len(groups) > 1 else 0, 3)), np.zeros((F, 3)), np.zeros(3),
+                           np.zeros(F, np.bool_), np.full(F, -1, np.int64), i64(F), i64(F + 1), i64(F),
+                           np.zeros(rad.size), np.zeros((Q, 3)), np.zeros((F, 1 + CHUNKS, 4)), np.zeros(F),
+                           np.zeros(F), np.zeros(F, np.bool_), self.skin * lmin, self.margin * lmin)
         return self._pk
 
     @staticmethod
@@ -722,27 +796,41 @@ class Contact:
         return np.concatenate([g.position for g in groups])
 
     def _broad(self, pk: _Packed, pts, pos, alive: np.ndarray) -> bool:
-        """Rebuild the fish-pair list from the current spheres (left in ``pk.sph``); False if a fish is
-        not finite (nothing rebuilt)."""
-        _spheres(pk.everyone, pts, pk.pstart, pk.rad, pk.sph, pk.half)
-        if not np.isfinite(pk.sph[:, 0]).all():
-            return False
+        """Renumber the live fish in cell order and rebuild the fish-pair list from their current spheres
+        (left in ``pk.sph``); False if a fish is not finite (nothing rebuilt)."""
         live = np.flatnonzero(alive)
-        ball = pk.sph[live, 0]
-        c = np.ascontiguousarray(ball[:, :3])
-        lo, cell, dims = grid(c, 2.0 * float(ball[:, 3].max()) + pk.skin, per_point=16)
+        sph, half = np.empty_like(pk.sph), np.empty_like(pk.half)  # by fish number (rows of live fish)
+        _spheres(live, pts, pk.pstart, pk.rad, sph, half)
+        if not np.isfinite(sph[live, 0]).all():
+            return False
+        c = np.ascontiguousarray(sph[live, 0, :3])
+        lo, cell, dims = grid(c, 2.0 * float(sph[live, 0, 3].max()) + pk.skin, per_point=16)
         start, order = build_cells(c, lo, cell, dims)
-        ball, idx = np.ascontiguousarray(ball[order]), live[order]  # spheres and fish numbers in cell order
-        offs = np.zeros(idx.size, np.int64)
+        nl = live.size
+        perm = pk.perm[:nl]
+        perm[:] = live[order]
+        pk.rank[:] = -1
+        pk.rank[perm] = np.arange(nl)
+        npts = pk.pstart[1:] - pk.pstart[:-1]
+        np.cumsum(npts[perm], out=pk.pstart_r[1:nl + 1])
+        pk.segstart_r[:nl] = pk.pstart_r[:nl] - np.arange(nl)
+        _gather(perm, pk.pstart, pts, pk.pstart_r, pk.prev)
+        segs = np.append(pk.segstart, pk.rad.size)
+        _gather(perm, segs, pk.rad.reshape(-1, 1), pk.segstart_r, pk.rad_r.reshape(-1, 1))
+        pk.sph[:nl] = sph[perm]
+        pk.half[:nl] = half[perm]
+        ball = np.ascontiguousarray(pk.sph[:nl, 0])
+        offs = np.zeros(nl, np.int64)
         e, ev = np.zeros(0, np.int64), np.zeros(0)
-        _sphere_scan(ball, idx, pk.skin, lo, cell, dims, start, offs, False, e, e, ev)
+        _sphere_scan(ball, pk.skin, lo, cell, dims, start, offs, False, e, e, ev)
         counts = offs.copy()
         offs[0] = 0
         np.cumsum(counts[:-1], out=offs[1:])
         total = int(counts.sum())
         pk.pi, pk.pj, pk.bound = np.empty(total, np.int64), np.empty(total, np.int64), np.empty(total)
-        _sphere_scan(ball, idx, pk.skin, lo, cell, dims, start, offs, True, pk.pi, pk.pj, pk.bound)
-        pk.prev[:] = pts
+        _sphere_scan(ball, pk.skin, lo, cell, dims, start, offs, True, pk.pi, pk.pj, pk.bound)
+        pk.inc_start, pk.inc = _incidence(pk.pi, pk.pj, nl)
+        pk.nl = nl
         pk.pos_prev[:] = pos
         pk.alive0[:] = alive
         pk.D[:] = 0.0
@@ -751,40 +839,57 @@ class Contact:
         self.rebuilds += 1
         return True
 
-    def _narrow(self, pk: _Packed, pts, alive, active, fresh: bool):
-        """Overlapping segment pairs of the listed fish pairs that are due (``active`` (F,) bool or empty:
-        all), each check renewing the pair's gap bound; ``fresh``: every fish's spheres are current.
-        Returns segment indices a, b, fish fi < fj, gap vector and point (P, 3), radii sums (P,)."""
-        due = np.empty(pk.pi.size, np.bool_)
-        _due(pk.pi, pk.pj, alive, active, pk.D, pk.bound, due)
-        sel = np.flatnonzero(due)
+    def _narrow(self, pk: _Packed, alive, active, fresh: bool):
+        """Overlapping segment pairs of the listed fish pairs that are due (``active`` (F,) bool or None:
+        only pairs with an active fish), each check renewing the pair's gap bound; ``fresh``: every
+        fish's spheres are current. Returns segment indices a, b, fish fi < fj, gap vector and point
+        (P, 3), radii sums (P,)."""
+        nl = pk.nl
+        alive_r = np.take(alive, pk.perm[:nl], out=pk.alive_r[:nl])
+        D = pk.D[:nl]
+        if active is None:
+            due = np.empty(pk.pi.size, np.bool_)
+            _due(pk.pi, pk.pj, alive_r, D, pk.bound, due)
+            sel = np.flatnonzero(due)
+        else:
+            ranks = np.sort(pk.rank[np.flatnonzero(active)])
+            act = np.zeros(nl, np.bool_)
+            act[ranks] = True
+            sel = _due_of(ranks, pk.inc_start, pk.inc, pk.pi, pk.pj, alive_r, act, D, pk.bound)
         self.checks += sel.size
         if not fresh and sel.size:
-            mark = np.zeros(alive.size, np.bool_)
+            mark = np.zeros(nl, np.bool_)
             mark[pk.pi[sel]] = True
             mark[pk.pj[sel]] = True
-            _spheres(np.flatnonzero(mark), pts, pk.pstart, pk.rad, pk.sph, pk.half)
+            _spheres(np.flatnonzero(mark), pk.prev, pk.pstart_r, pk.rad_r, pk.sph, pk.half)
         counts = np.empty(sel.size, np.int64)
-        _narrow_count(sel, pk.pi, pk.pj, pts, pk.pstart, pk.rad, pk.sph, pk.half, pk.tau, pk.D, pk.bound, counts)
+        perm = pk.perm[:nl]
+        _narrow_count(sel, pk.pi, pk.pj, perm, pk.prev, pk.pstart_r, pk.rad_r, pk.sph, pk.half, pk.tau, D, pk.bound,
+                      counts)
         hit = np.flatnonzero(counts)
         which, n = sel[hit], counts[hit]
         offs = np.zeros(which.size, np.int64)
         np.cumsum(n[:-1], out=offs[1:])
         total = int(n.sum())
-        a, b, fi, fj = (np.empty(total, np.int64) for _ in range(4))
+        a, b, ri, rj = (np.empty(total, np.int64) for _ in range(4))
         vec, at, rsum = np.empty((total, 3)), np.empty((total, 3)), np.empty(total)
         if total:
-            _narrow_fill(which, offs, pk.pi, pk.pj, pts, pk.pstart, pk.rad, pk.sph, pk.half, pk.tau, a, b, fi, fj, vec, at,
-                         rsum)
+            _narrow_fill(which, offs, pk.pi, pk.pj, perm, pk.prev, pk.pstart_r, pk.rad_r, pk.sph, pk.half, pk.tau,
+                         a, b, ri, rj, vec, at, rsum)
+        fi, fj = perm[ri], perm[rj]  # ranks back to fish and segment numbers
+        a = pk.segstart[fi] + (a - pk.segstart_r[ri])
+        b = pk.segstart[fj] + (b - pk.segstart_r[rj])
         o = np.lexsort((b, a))  # the response then does not depend on how the pairs were found
         return a[o], b[o], fi[o], fj[o], vec[o], at[o], rsum[o]
 
-    def _moved(self, pk: _Packed, groups, which, alive) -> tuple[bool, bool]:
-        """Add the motion of the fish ``which`` since last seen, and rebuild once the two largest motions
-        since the last rebuild reach the skin (an unlisted pair might then touch). Returns (finite, rebuilt)."""
+    def _moved(self, pk: _Packed, groups, ranks, alive) -> tuple[bool, bool]:
+        """Add the motion of the fish of ``ranks`` since last seen, and rebuild once the two largest
+        motions since the last rebuild reach the skin (an unlisted pair might then touch). Returns
+        (finite, rebuilt)."""
         pts = self._points(groups, pk)
-        _motion(which, pts, pk.prev, pk.pstart, pk.u, pk.D)
-        top = _top2(pk.D, alive)
+        nl = pk.nl
+        _motion(ranks, pts, pk.pstart, pk.perm[:nl], pk.prev, pk.pstart_r, pk.u, pk.D)
+        top = _top2(pk.D[:nl], np.take(alive, pk.perm[:nl], out=pk.alive_r[:nl]))
         if not np.isfinite(top):
             return False, False
         if top + SLACK >= pk.skin:
@@ -815,12 +920,12 @@ class Contact:
             fresh = True
         else:
             _mean_shift(self._centres(groups), pk.pos_prev, alive, pk.u)
-            ok, fresh = self._moved(pk, groups, pk.everyone, alive)
+            ok, fresh = self._moved(pk, groups, np.arange(pk.nl), alive)
             if not ok:
                 return 0
-        found, active = 0, np.zeros(0, np.bool_)
+        found, active = 0, None
         for k in range(self.rounds):
-            a, b, fi, fj, vec, at, rsum = self._narrow(pk, self._points(groups, pk), alive, active, fresh)
+            a, b, fi, fj, vec, at, rsum = self._narrow(pk, alive, active, fresh)
             if fi.size == 0:
                 break
             if k == 0:
@@ -829,7 +934,7 @@ class Contact:
             active = np.zeros(alive.size, np.bool_)
             active[which] = True
             pk.u[:] = 0.0  # only the fish just shifted moved: no common translation
-            ok, fresh = self._moved(pk, groups, which, alive)
+            ok, fresh = self._moved(pk, groups, np.sort(pk.rank[which]), alive)
             if not ok:
                 break
         return found

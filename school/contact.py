@@ -259,72 +259,120 @@ def _chunk(n, k):
 
 
 SLACK = 1e-7  # m: the skip test's margin for rounding in the bounds (coordinates of 1e3 m err by ~1e-13 m)
+PARALLEL_MIN = 4096  # fish per kernel call below which one thread does it: waking the others costs more
+
+
+@njit(cache=True, inline="always")
+def _sphere_of(f, pts, pstart, rad, sph, half):
+    """The spheres of fish f (see :func:`_spheres`)."""
+    p0 = pstart[f]
+    n = pstart[f + 1] - p0 - 1
+    s0 = p0 - f
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for q in range(p0, p0 + n + 1):
+        tx += pts[q, 0]
+        ty += pts[q, 1]
+        tz += pts[q, 2]
+    tx /= n + 1
+    ty /= n + 1
+    tz /= n + 1
+    h = 0.0
+    for q in range(p0, p0 + n):
+        h = max(h, (pts[q + 1, 0] - pts[q, 0]) ** 2 + (pts[q + 1, 1] - pts[q, 1]) ** 2
+                + (pts[q + 1, 2] - pts[q, 2]) ** 2)
+    half[f] = 0.5 * np.sqrt(h)
+    big = 0.0
+    for k in range(CHUNKS):
+        u0 = _chunk(n, k)
+        u1 = _chunk(n, k + 1)
+        if u1 <= u0:
+            sph[f, 1 + k, 3] = -np.inf  # an empty chunk meets nothing
+            continue
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for q in range(p0 + u0, p0 + u1 + 1):
+            sx += pts[q, 0]
+            sy += pts[q, 1]
+            sz += pts[q, 2]
+        m = u1 - u0 + 1
+        sx /= m
+        sy /= m
+        sz /= m
+        far = 0.0
+        for q in range(p0 + u0, p0 + u1 + 1):
+            far = max(far, (pts[q, 0] - sx) ** 2 + (pts[q, 1] - sy) ** 2 + (pts[q, 2] - sz) ** 2)
+        r = 0.0
+        for t in range(s0 + u0, s0 + u1):
+            r = max(r, rad[t])
+        r += np.sqrt(far)
+        sph[f, 1 + k, 0] = sx
+        sph[f, 1 + k, 1] = sy
+        sph[f, 1 + k, 2] = sz
+        sph[f, 1 + k, 3] = r
+        big = max(big, np.sqrt((sx - tx) ** 2 + (sy - ty) ** 2 + (sz - tz) ** 2) + r)
+    sph[f, 0, 0] = tx
+    sph[f, 0, 1] = ty
+    sph[f, 0, 2] = tz
+    sph[f, 0, 3] = big
 
 
 @njit(cache=True, parallel=True)
+def _spheres_par(which, pts, pstart, rad, sph, half):
+    for w in prange(which.shape[0]):
+        _sphere_of(which[w], pts, pstart, rad, sph, half)
+
+
+@njit(cache=True)
+def _spheres_one(which, pts, pstart, rad, sph, half):
+    for w in range(which.shape[0]):
+        _sphere_of(which[w], pts, pstart, rad, sph, half)
+
+
 def _spheres(which, pts, pstart, rad, sph, half):
     """Bounding spheres of each fish f of ``which`` (its points ``pstart[f]:pstart[f+1]`` of ``pts``
     (Q, 3) m, its segments from ``pstart[f] − f``), each (centre (3), radius) m: ``sph[f, 1 + k]`` of
     the surface of chunk k of its segments (centre: the chunk's mean backbone point), ``sph[f, 0]`` of
     the whole fish (centre: its mean backbone point; radius: the farthest chunk sphere). ``half[f]``
     m: its longest segment's half length."""
-    for w in prange(which.shape[0]):
-        f = which[w]
-        p0 = pstart[f]
-        n = pstart[f + 1] - p0 - 1
-        s0 = p0 - f
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        for q in range(p0, p0 + n + 1):
-            tx += pts[q, 0]
-            ty += pts[q, 1]
-            tz += pts[q, 2]
-        tx /= n + 1
-        ty /= n + 1
-        tz /= n + 1
-        h = 0.0
-        for q in range(p0, p0 + n):
-            h = max(h, (pts[q + 1, 0] - pts[q, 0]) ** 2 + (pts[q + 1, 1] - pts[q, 1]) ** 2
-                    + (pts[q + 1, 2] - pts[q, 2]) ** 2)
-        half[f] = 0.5 * np.sqrt(h)
-        big = 0.0
-        for k in range(CHUNKS):
-            u0 = _chunk(n, k)
-            u1 = _chunk(n, k + 1)
-            if u1 <= u0:
-                sph[f, 1 + k, 3] = -np.inf  # an empty chunk meets nothing
-                continue
-            sx = 0.0
-            sy = 0.0
-            sz = 0.0
-            for q in range(p0 + u0, p0 + u1 + 1):
-                sx += pts[q, 0]
-                sy += pts[q, 1]
-                sz += pts[q, 2]
-            m = u1 - u0 + 1
-            sx /= m
-            sy /= m
-            sz /= m
-            far = 0.0
-            for q in range(p0 + u0, p0 + u1 + 1):
-                far = max(far, (pts[q, 0] - sx) ** 2 + (pts[q, 1] - sy) ** 2 + (pts[q, 2] - sz) ** 2)
-            r = 0.0
-            for t in range(s0 + u0, s0 + u1):
-                r = max(r, rad[t])
-            r += np.sqrt(far)
-            sph[f, 1 + k, 0] = sx
-            sph[f, 1 + k, 1] = sy
-            sph[f, 1 + k, 2] = sz
-            sph[f, 1 + k, 3] = r
-            big = max(big, np.sqrt((sx - tx) ** 2 + (sy - ty) ** 2 + (sz - tz) ** 2) + r)
-        sph[f, 0, 0] = tx
-        sph[f, 0, 1] = ty
-        sph[f, 0, 2] = tz
-        sph[f, 0, 3] = big
+    (_spheres_par if which.size >= PARALLEL_MIN else _spheres_one)(which, pts, pstart, rad, sph, half)
+
+
+@njit(cache=True, inline="always")
+def _motion_of(r, pts, pstart, perm, prev, pstart_r, ux, uy, uz, D):
+    """The motion of the fish of rank r (see :func:`_motion`)."""
+    f = perm[r]
+    q0 = pstart[f]
+    p0 = pstart_r[r]
+    m = 0.0
+    for t in range(pstart[f + 1] - q0):
+        x = pts[q0 + t, 0]
+        y = pts[q0 + t, 1]
+        z = pts[q0 + t, 2]
+        dx = x - prev[p0 + t, 0] - ux
+        dy = y - prev[p0 + t, 1] - uy
+        dz = z - prev[p0 + t, 2] - uz
+        m = max(m, dx * dx + dy * dy + dz * dz)
+        prev[p0 + t, 0] = x
+        prev[p0 + t, 1] = y
+        prev[p0 + t, 2] = z
+    D[r] += np.sqrt(m)
 
 
 @njit(cache=True, parallel=True)
+def _motion_par(ranks, pts, pstart, perm, prev, pstart_r, u, D):
+    for w in prange(ranks.shape[0]):
+        _motion_of(ranks[w], pts, pstart, perm, prev, pstart_r, u[0], u[1], u[2], D)
+
+
+@njit(cache=True)
+def _motion_one(ranks, pts, pstart, perm, prev, pstart_r, u, D):
+    for w in range(ranks.shape[0]):
+        _motion_of(ranks[w], pts, pstart, perm, prev, pstart_r, u[0], u[1], u[2], D)
+
+
 def _motion(ranks, pts, pstart, perm, prev, pstart_r, u, D):
     """Add to ``D[r]`` m the farthest any backbone point of the fish of rank r (of ``ranks``; fish
     ``perm[r]``, its points ``pstart[f]:pstart[f+1]`` of ``pts``) moved since ``prev`` (its points when
@@ -332,27 +380,7 @@ def _motion(ranks, pts, pstart, perm, prev, pstart_r, u, D):
     translation ``u`` (3,) m. Every point of its capsules (convex combinations of two backbone points,
     radii fixed) has then moved at most ``D[r]`` since ``D`` was zeroed, relative to any other fish's
     moved at most its own."""
-    ux = u[0]
-    uy = u[1]
-    uz = u[2]
-    for w in prange(ranks.shape[0]):
-        r = ranks[w]
-        f = perm[r]
-        q0 = pstart[f]
-        p0 = pstart_r[r]
-        m = 0.0
-        for t in range(pstart[f + 1] - q0):
-            x = pts[q0 + t, 0]
-            y = pts[q0 + t, 1]
-            z = pts[q0 + t, 2]
-            dx = x - prev[p0 + t, 0] - ux
-            dy = y - prev[p0 + t, 1] - uy
-            dz = z - prev[p0 + t, 2] - uz
-            m = max(m, dx * dx + dy * dy + dz * dz)
-            prev[p0 + t, 0] = x
-            prev[p0 + t, 1] = y
-            prev[p0 + t, 2] = z
-        D[r] += np.sqrt(m)
+    (_motion_par if ranks.size >= PARALLEL_MIN else _motion_one)(ranks, pts, pstart, perm, prev, pstart_r, u, D)
 
 
 @njit(cache=True)
@@ -502,7 +530,8 @@ def _pair_hits(i, j, pts, pstart, rad, sph, half, tau, fill, k0, a_out, b_out, f
                     b = qb - j
                     rr = rad[a] + rad[b]
                     r = rr + half[i] + half[j]
-                    d2 = ((ax - 0.5 * (pts[qb, 0] + pts[qb + 1, 0])) ** 2 + (ay - 0.5 * (pts[qb, 1] + pts[qb + 1, 1])) ** 2
+                    d2 = ((ax - 0.5 * (pts[qb, 0] + pts[qb + 1, 0])) ** 2
+                          + (ay - 0.5 * (pts[qb, 1] + pts[qb + 1, 1])) ** 2
                           + (az - 0.5 * (pts[qb, 2] + pts[qb + 1, 2])) ** 2)
                     if d2 >= (r + tau) ** 2:
                         lb = min(lb, np.sqrt(d2) - r)
@@ -562,27 +591,44 @@ def _ordered(k, pi, pj, perm):
     return i, j
 
 
+@njit(cache=True, inline="always")
+def _count_of(k, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound):
+    """Overlapping segment pairs of listed pair k, and its new gap bound (see :func:`_narrow_count`)."""
+    e_i = np.zeros(0, np.int64)
+    e_v = np.zeros((0, 3))
+    e_r = np.zeros(0)
+    i, j = _ordered(k, pi, pj, perm)
+    n, lb = _pair_hits(i, j, pts, pstart, rad, sph, half, tau, False, 0, e_i, e_i, e_i, e_i, e_v, e_v, e_r)
+    bound[k] = lb + D[i] + D[j]
+    return n
+
+
 @njit(cache=True, parallel=True)
+def _narrow_count_par(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound, counts):
+    for q in prange(sel.shape[0]):
+        counts[q] = _count_of(sel[q], pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound)
+
+
+@njit(cache=True)
+def _narrow_count_one(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound, counts):
+    for q in range(sel.shape[0]):
+        counts[q] = _count_of(sel[q], pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound)
+
+
 def _narrow_count(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound, counts):
     """Number of overlapping segment pairs of each listed pair ``sel`` (S,) into ``counts`` (S,), and
     its new gap bound (the lower bound of the surface gap plus both fish's motion ``D``). Ranks: points,
     radii, spheres in rank order."""
-    e_i = np.zeros(0, np.int64)
-    e_v = np.zeros((0, 3))
-    e_r = np.zeros(0)
-    for q in prange(sel.shape[0]):
-        k = sel[q]
-        i, j = _ordered(k, pi, pj, perm)
-        n, lb = _pair_hits(i, j, pts, pstart, rad, sph, half, tau, False, 0, e_i, e_i, e_i, e_i, e_v, e_v, e_r)
-        counts[q] = n
-        bound[k] = lb + D[i] + D[j]
+    # a check costs about what 8 fish's motion costs
+    kernel = _narrow_count_par if sel.size >= PARALLEL_MIN // 8 else _narrow_count_one
+    kernel(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound, counts)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _narrow_fill(which, offs, pi, pj, perm, pts, pstart, rad, sph, half, tau, a_out, b_out, fi, fj, vec, at, rsum):
     """Write the overlapping segment pairs of the listed pairs ``which`` from ``offs`` on (see
-    _pair_hits; segment and fish indices by rank)."""
-    for q in prange(which.shape[0]):
+    _pair_hits; segment and fish indices by rank). Serial: few pairs touch."""
+    for q in range(which.shape[0]):
         i, j = _ordered(which[q], pi, pj, perm)
         _pair_hits(i, j, pts, pstart, rad, sph, half, tau, True, offs[q], a_out, b_out, fi, fj, vec, at, rsum)
 

@@ -263,8 +263,8 @@ PARALLEL_MIN = 4096  # fish per kernel call below which one thread does it: waki
 
 
 @njit(cache=True, inline="always")
-def _sphere_of(f, pts, pstart, rad, sph, half):
-    """The spheres of fish f (see :func:`_spheres`)."""
+def _sphere_of(f, w, pts, pstart, rad, sph, half):
+    """The spheres of fish f into row w (see :func:`_spheres`)."""
     p0 = pstart[f]
     n = pstart[f + 1] - p0 - 1
     s0 = p0 - f
@@ -282,13 +282,13 @@ def _sphere_of(f, pts, pstart, rad, sph, half):
     for q in range(p0, p0 + n):
         h = max(h, (pts[q + 1, 0] - pts[q, 0]) ** 2 + (pts[q + 1, 1] - pts[q, 1]) ** 2
                 + (pts[q + 1, 2] - pts[q, 2]) ** 2)
-    half[f] = 0.5 * np.sqrt(h)
+    half[w] = 0.5 * np.sqrt(h)
     big = 0.0
     for k in range(CHUNKS):
         u0 = _chunk(n, k)
         u1 = _chunk(n, k + 1)
         if u1 <= u0:
-            sph[f, 1 + k, 3] = -np.inf  # an empty chunk meets nothing
+            sph[w, 1 + k, 3] = -np.inf  # an empty chunk meets nothing
             continue
         sx = 0.0
         sy = 0.0
@@ -308,79 +308,78 @@ def _sphere_of(f, pts, pstart, rad, sph, half):
         for t in range(s0 + u0, s0 + u1):
             r = max(r, rad[t])
         r += np.sqrt(far)
-        sph[f, 1 + k, 0] = sx
-        sph[f, 1 + k, 1] = sy
-        sph[f, 1 + k, 2] = sz
-        sph[f, 1 + k, 3] = r
+        sph[w, 1 + k, 0] = sx
+        sph[w, 1 + k, 1] = sy
+        sph[w, 1 + k, 2] = sz
+        sph[w, 1 + k, 3] = r
         big = max(big, np.sqrt((sx - tx) ** 2 + (sy - ty) ** 2 + (sz - tz) ** 2) + r)
-    sph[f, 0, 0] = tx
-    sph[f, 0, 1] = ty
-    sph[f, 0, 2] = tz
-    sph[f, 0, 3] = big
+    sph[w, 0, 0] = tx
+    sph[w, 0, 1] = ty
+    sph[w, 0, 2] = tz
+    sph[w, 0, 3] = big
 
 
 @njit(cache=True, parallel=True)
-def _spheres_par(which, pts, pstart, rad, sph, half):
+def _spheres_par(which, rows, pts, pstart, rad, sph, half):
     for w in prange(which.shape[0]):
-        _sphere_of(which[w], pts, pstart, rad, sph, half)
+        _sphere_of(which[w], rows[w], pts, pstart, rad, sph, half)
 
 
 @njit(cache=True)
-def _spheres_one(which, pts, pstart, rad, sph, half):
+def _spheres_one(which, rows, pts, pstart, rad, sph, half):
     for w in range(which.shape[0]):
-        _sphere_of(which[w], pts, pstart, rad, sph, half)
+        _sphere_of(which[w], rows[w], pts, pstart, rad, sph, half)
 
 
-def _spheres(which, pts, pstart, rad, sph, half):
-    """Bounding spheres of each fish f of ``which`` (its points ``pstart[f]:pstart[f+1]`` of ``pts``
-    (Q, 3) m, its segments from ``pstart[f] − f``), each (centre (3), radius) m: ``sph[f, 1 + k]`` of
-    the surface of chunk k of its segments (centre: the chunk's mean backbone point), ``sph[f, 0]`` of
-    the whole fish (centre: its mean backbone point; radius: the farthest chunk sphere). ``half[f]``
-    m: its longest segment's half length."""
-    (_spheres_par if which.size >= PARALLEL_MIN else _spheres_one)(which, pts, pstart, rad, sph, half)
+def _spheres(which, rows, pts, pstart, rad, sph, half):
+    """Bounding spheres of each fish f = ``which[w]`` (its points ``pstart[f]:pstart[f+1]`` of ``pts``
+    (Q, 3) m, its segments' radii from ``rad[pstart[f] − f]``) into row ``rows[w]``, each (centre (3),
+    radius) m: ``sph[w, 1 + k]`` of the surface of chunk k of its segments (centre: the chunk's mean
+    backbone point), ``sph[w, 0]`` of the whole fish (centre: its mean backbone point; radius: the
+    farthest chunk sphere). ``half[w]`` m: its longest segment's half length."""
+    (_spheres_par if which.size >= PARALLEL_MIN else _spheres_one)(which, rows, pts, pstart, rad, sph, half)
 
 
 @njit(cache=True, inline="always")
-def _motion_of(r, pts, pstart, perm, prev, pstart_r, ux, uy, uz, D):
-    """The motion of the fish of rank r (see :func:`_motion`)."""
-    f = perm[r]
-    q0 = pstart[f]
-    p0 = pstart_r[r]
+def _motion_of(f, pts, pstart, rank, prev, ux, uy, uz, D):
+    """The motion of fish f (see :func:`_motion`)."""
+    r = rank[f]
+    if r < 0:
+        return  # dead at the rebuild: listed nowhere
     m = 0.0
-    for t in range(pstart[f + 1] - q0):
-        x = pts[q0 + t, 0]
-        y = pts[q0 + t, 1]
-        z = pts[q0 + t, 2]
-        dx = x - prev[p0 + t, 0] - ux
-        dy = y - prev[p0 + t, 1] - uy
-        dz = z - prev[p0 + t, 2] - uz
+    for q in range(pstart[f], pstart[f + 1]):
+        x = pts[q, 0]
+        y = pts[q, 1]
+        z = pts[q, 2]
+        dx = x - prev[q, 0] - ux
+        dy = y - prev[q, 1] - uy
+        dz = z - prev[q, 2] - uz
         m = max(m, dx * dx + dy * dy + dz * dz)
-        prev[p0 + t, 0] = x
-        prev[p0 + t, 1] = y
-        prev[p0 + t, 2] = z
+        prev[q, 0] = x
+        prev[q, 1] = y
+        prev[q, 2] = z
     D[r] += np.sqrt(m)
 
 
 @njit(cache=True, parallel=True)
-def _motion_par(ranks, pts, pstart, perm, prev, pstart_r, u, D):
-    for w in prange(ranks.shape[0]):
-        _motion_of(ranks[w], pts, pstart, perm, prev, pstart_r, u[0], u[1], u[2], D)
+def _motion_par(fish, pts, pstart, rank, prev, u, D):
+    for w in prange(fish.shape[0]):
+        _motion_of(fish[w], pts, pstart, rank, prev, u[0], u[1], u[2], D)
 
 
 @njit(cache=True)
-def _motion_one(ranks, pts, pstart, perm, prev, pstart_r, u, D):
-    for w in range(ranks.shape[0]):
-        _motion_of(ranks[w], pts, pstart, perm, prev, pstart_r, u[0], u[1], u[2], D)
+def _motion_one(fish, pts, pstart, rank, prev, u, D):
+    for w in range(fish.shape[0]):
+        _motion_of(fish[w], pts, pstart, rank, prev, u[0], u[1], u[2], D)
 
 
-def _motion(ranks, pts, pstart, perm, prev, pstart_r, u, D):
-    """Add to ``D[r]`` m the farthest any backbone point of the fish of rank r (of ``ranks``; fish
-    ``perm[r]``, its points ``pstart[f]:pstart[f+1]`` of ``pts``) moved since ``prev`` (its points when
-    last seen, in rank order from ``pstart_r[r]``, then set to the current ones), less the common
-    translation ``u`` (3,) m. Every point of its capsules (convex combinations of two backbone points,
-    radii fixed) has then moved at most ``D[r]`` since ``D`` was zeroed, relative to any other fish's
-    moved at most its own."""
-    (_motion_par if ranks.size >= PARALLEL_MIN else _motion_one)(ranks, pts, pstart, perm, prev, pstart_r, u, D)
+def _motion(fish, pts, pstart, rank, prev, u, D):
+    """Add to ``D[rank[f]]`` m the farthest any backbone point of each fish f of ``fish`` (its points
+    ``pstart[f]:pstart[f+1]`` of ``pts``) moved since ``prev`` (its points when last seen, then set to
+    the current ones), less the common translation ``u`` (3,) m. Every point of its capsules (convex
+    combinations of two backbone points, radii fixed) has then moved at most ``D[r]`` since ``D`` was
+    zeroed, relative to any other fish's moved at most its own."""
+    (_motion_par if fish.size >= PARALLEL_MIN else _motion_one)(fish, pts, pstart, rank, prev, u, D)
 
 
 @njit(cache=True)
@@ -479,8 +478,9 @@ def _incidence(pi, pj, n):
 
 
 @njit(cache=True, inline="always")
-def _pair_hits(i, j, pts, pstart, rad, sph, half, tau, fill, k0, a_out, b_out, fi, fj, vec, at, rsum):
-    """Overlapping segment pairs of fish i and j: their bounding spheres first, then each chunk's
+def _pair_hits(i, j, fa, fb, pts, pstart, rad, sph, half, tau, fill, k0, a_out, b_out, fi, fj, vec, at, rsum):
+    """Overlapping segment pairs of fish ``fa`` and ``fb`` (spheres ``sph[i]``, ``sph[j]``, half segments
+    ``half[i]``, ``half[j]``): their bounding spheres first, then each chunk's
     against the other fish's, then chunk against chunk, then each segment of one chunk against the
     other chunk's sphere, then midpoint bounds (``half`` (F,) m: each fish's longest half segment),
     then the exact capsule test. Returns their count and a lower bound of the two surfaces' gap, m
@@ -494,8 +494,8 @@ def _pair_hits(i, j, pts, pstart, rad, sph, half, tau, fill, k0, a_out, b_out, f
     if d2 >= (r + tau) ** 2:
         return 0, np.sqrt(d2) - r
     lb = np.inf
-    ni = pstart[i + 1] - pstart[i] - 1
-    nj = pstart[j + 1] - pstart[j] - 1
+    ni = pstart[fa + 1] - pstart[fa] - 1
+    nj = pstart[fb + 1] - pstart[fb] - 1
     k = k0
     for ci in range(1, CHUNKS + 1):
         if x[ci, 3] < 0.0:
@@ -514,8 +514,8 @@ def _pair_hits(i, j, pts, pstart, rad, sph, half, tau, fill, k0, a_out, b_out, f
                 lb = min(lb, np.sqrt(d2) - r)
                 continue
             for u in range(_chunk(ni, ci - 1), _chunk(ni, ci)):
-                qa = pstart[i] + u
-                a = qa - i
+                qa = pstart[fa] + u
+                a = qa - fa
                 ax = 0.5 * (pts[qa, 0] + pts[qa + 1, 0])
                 ay = 0.5 * (pts[qa, 1] + pts[qa + 1, 1])
                 az = 0.5 * (pts[qa, 2] + pts[qa + 1, 2])
@@ -526,8 +526,8 @@ def _pair_hits(i, j, pts, pstart, rad, sph, half, tau, fill, k0, a_out, b_out, f
                     lb = min(lb, np.sqrt(d2) - r)
                     continue
                 for v in range(_chunk(nj, cj - 1), _chunk(nj, cj)):
-                    qb = pstart[j] + v
-                    b = qb - j
+                    qb = pstart[fb] + v
+                    b = qb - fb
                     rr = rad[a] + rad[b]
                     r = rr + half[i] + half[j]
                     d2 = ((ax - 0.5 * (pts[qb, 0] + pts[qb + 1, 0])) ** 2
@@ -544,8 +544,8 @@ def _pair_hits(i, j, pts, pstart, rad, sph, half, tau, fill, k0, a_out, b_out, f
                     if fill:
                         a_out[k] = a
                         b_out[k] = b
-                        fi[k] = i
-                        fj[k] = j
+                        fi[k] = fa
+                        fj[k] = fb
                         vec[k, 0], vec[k, 1], vec[k, 2] = gx, gy, gz
                         at[k, 0], at[k, 1], at[k, 2] = mx, my, mz
                         rsum[k] = rr
@@ -598,7 +598,8 @@ def _count_of(k, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound):
     e_v = np.zeros((0, 3))
     e_r = np.zeros(0)
     i, j = _ordered(k, pi, pj, perm)
-    n, lb = _pair_hits(i, j, pts, pstart, rad, sph, half, tau, False, 0, e_i, e_i, e_i, e_i, e_v, e_v, e_r)
+    n, lb = _pair_hits(i, j, perm[i], perm[j], pts, pstart, rad, sph, half, tau, False, 0, e_i, e_i, e_i, e_i, e_v,
+                       e_v, e_r)
     bound[k] = lb + D[i] + D[j]
     return n
 
@@ -617,8 +618,8 @@ def _narrow_count_one(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bo
 
 def _narrow_count(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound, counts):
     """Number of overlapping segment pairs of each listed pair ``sel`` (S,) into ``counts`` (S,), and
-    its new gap bound (the lower bound of the surface gap plus both fish's motion ``D``). Ranks: points,
-    radii, spheres in rank order."""
+    its new gap bound (the lower bound of the surface gap plus both fish's motion ``D``). Pairs, motion
+    and spheres by rank, points and radii by fish."""
     # a check costs about what 8 fish's motion costs
     kernel = _narrow_count_par if sel.size >= PARALLEL_MIN // 8 else _narrow_count_one
     kernel(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound, counts)
@@ -627,10 +628,11 @@ def _narrow_count(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound,
 @njit(cache=True)
 def _narrow_fill(which, offs, pi, pj, perm, pts, pstart, rad, sph, half, tau, a_out, b_out, fi, fj, vec, at, rsum):
     """Write the overlapping segment pairs of the listed pairs ``which`` from ``offs`` on (see
-    _pair_hits; segment and fish indices by rank). Serial: few pairs touch."""
+    _pair_hits; segment and fish numbers, not ranks). Serial: few pairs touch."""
     for q in range(which.shape[0]):
         i, j = _ordered(which[q], pi, pj, perm)
-        _pair_hits(i, j, pts, pstart, rad, sph, half, tau, True, offs[q], a_out, b_out, fi, fj, vec, at, rsum)
+        _pair_hits(i, j, perm[i], perm[j], pts, pstart, rad, sph, half, tau, True, offs[q], a_out, b_out, fi, fj, vec,
+                   at, rsum)
 
 
 # --------------------------------------------------------------------------- response
@@ -696,54 +698,38 @@ def _respond(fi, fj, vec, mid, rsum, mass, com, vel_imp, spin_imp, shift, deepes
             shift[j, 2] -= wj * over * gz / g
 
 
-@njit(cache=True, parallel=True)
-def _gather(perm, start, src, start_r, dst):
-    """Rows ``start[f]:start[f+1]`` of ``src`` for f = ``perm[r]``, into ``dst`` from ``start_r[r]`` on."""
-    for r in prange(perm.shape[0]):
-        f = perm[r]
-        q0 = start[f]
-        p0 = start_r[r]
-        for t in range(start[f + 1] - q0):
-            for c in range(src.shape[1]):
-                dst[p0 + t, c] = src[q0 + t, c]
-
-
 @dataclass
 class _Packed:
     """What the contact stage keeps of a set of groups between steps (rebuilt when the groups change).
 
     By fish (F): pstart (F+1,) int64, first backbone point of each fish in the packed points (its
-    segments start at ``segstart[f] = pstart[f] − f``); rad (S,) m, each segment's radius; mass (F,)
-    kg; offsets (G+1,), first global fish of each group; buf (Q, 3), the packed points of several
-    groups; pos_prev (F, 3) m, the centres when last seen; u (3,) m, this step's common translation;
-    alive0 (F,), the live fish at the last rebuild; rank (F,), each fish's rank then (−1: dead).
+    segments start at ``pstart[f] − f``); rad (S,) m, each segment's radius; mass (F,) kg; everyone
+    (F,), 0..F−1; offsets (G+1,), first global fish of each group; buf (Q, 3), the packed points of several
+    groups; prev (Q, 3) m and pos_prev (F, 3) m, the points and centres when last seen; u (3,) m, this
+    step's common translation; alive0 (F,), the live fish at the last rebuild; rank (F,), each fish's
+    rank then (−1: dead).
 
     By rank (the live fish of the last rebuild in cell order, so that neighbours in space are
-    neighbours in memory; the first ``nl`` rows are used): perm, the fish of each rank; pstart_r,
-    segstart_r, rad_r, as above; prev (Q, 3) m, the points when last seen (current after
-    :func:`_motion`); sph (F, 1 + CHUNKS, 4) and half (F,), the bounding spheres (the fish's, then its
-    chunks') and longest half segment, current for the fish of the last check; D (F,) m, each fish's
-    motion since the rebuild; alive_r. The fish-pair list (pi, pj) by rank with each pair's gap bound
-    (P,) m (:func:`_due`) and each rank's pairs (inc_start, inc). skin and tau (the checks' margin,
-    :func:`_pair_hits`), m.
+    neighbours in memory; the first ``nl`` rows are used): perm, the fish of each rank; sph (F,
+    1 + CHUNKS, 4) and half (F,), the bounding spheres (the fish's, then its chunks') and longest half
+    segment, current for the fish of the last check; D (F,) m, each fish's motion since the rebuild;
+    alive_r. The fish-pair list (pi, pj) by rank with each pair's gap bound (P,) m (:func:`_due`) and
+    each rank's pairs (inc_start, inc). skin and tau (the checks' margin, :func:`_pair_hits`), m.
     """
 
     key: tuple
     pstart: np.ndarray
-    segstart: np.ndarray
     rad: np.ndarray
     mass: np.ndarray
+    everyone: np.ndarray
     offsets: np.ndarray
     buf: np.ndarray
+    prev: np.ndarray
     pos_prev: np.ndarray
     u: np.ndarray
     alive0: np.ndarray
     rank: np.ndarray
     perm: np.ndarray
-    pstart_r: np.ndarray
-    segstart_r: np.ndarray
-    rad_r: np.ndarray
-    prev: np.ndarray
     sph: np.ndarray
     half: np.ndarray
     D: np.ndarray
@@ -820,11 +806,11 @@ class Contact:
         F, Q = npts.size, int(pstart[-1])
         lmin = min((float(np.min(g.length)) for g in groups if g.n), default=0.0)
         i64 = lambda n: np.zeros(n, np.int64)  # noqa: E731
-        self._pk = _Packed(key, pstart, pstart[:-1] - np.arange(F), rad, mass, np.cumsum([0] + [g.n for g in groups]),
-                           np.zeros((Q if len(groups) > 1 else 0, 3)), np.zeros((F, 3)), np.zeros(3),
-                           np.zeros(F, np.bool_), np.full(F, -1, np.int64), i64(F), i64(F + 1), i64(F),
-                           np.zeros(rad.size), np.zeros((Q, 3)), np.zeros((F, 1 + CHUNKS, 4)), np.zeros(F),
-                           np.zeros(F), np.zeros(F, np.bool_), self.skin * lmin, self.margin * lmin)
+        self._pk = _Packed(key, pstart, rad, mass, np.arange(F), np.cumsum([0] + [g.n for g in groups]),
+                           np.zeros((Q if len(groups) > 1 else 0, 3)), np.zeros((Q, 3)), np.zeros((F, 3)),
+                           np.zeros(3), np.zeros(F, np.bool_), np.full(F, -1, np.int64), i64(F),
+                           np.zeros((F, 1 + CHUNKS, 4)), np.zeros(F), np.zeros(F), np.zeros(F, np.bool_),
+                           self.skin * lmin, self.margin * lmin)
         return self._pk
 
     @staticmethod
@@ -845,26 +831,20 @@ class Contact:
         """Renumber the live fish in cell order and rebuild the fish-pair list from their current spheres
         (left in ``pk.sph``); False if a fish is not finite (nothing rebuilt)."""
         live = np.flatnonzero(alive)
-        sph, half = np.empty_like(pk.sph), np.empty_like(pk.half)  # by fish number (rows of live fish)
-        _spheres(live, pts, pk.pstart, pk.rad, sph, half)
-        if not np.isfinite(sph[live, 0]).all():
-            return False
-        c = np.ascontiguousarray(sph[live, 0, :3])
-        lo, cell, dims = grid(c, 2.0 * float(sph[live, 0, 3].max()) + pk.skin, per_point=16)
-        start, order = build_cells(c, lo, cell, dims)
         nl = live.size
+        sph, half = pk.sph[:nl], pk.half[:nl]
+        _spheres(live, np.arange(nl), pts, pk.pstart, pk.rad, sph, half)  # rows in the order of live
+        if not np.isfinite(sph[:, 0]).all():
+            return False
+        c = np.ascontiguousarray(sph[:, 0, :3])
+        lo, cell, dims = grid(c, 2.0 * float(sph[:, 0, 3].max()) + pk.skin, per_point=16)
+        start, order = build_cells(c, lo, cell, dims)
         perm = pk.perm[:nl]
         perm[:] = live[order]
         pk.rank[:] = -1
         pk.rank[perm] = np.arange(nl)
-        npts = pk.pstart[1:] - pk.pstart[:-1]
-        np.cumsum(npts[perm], out=pk.pstart_r[1:nl + 1])
-        pk.segstart_r[:nl] = pk.pstart_r[:nl] - np.arange(nl)
-        _gather(perm, pk.pstart, pts, pk.pstart_r, pk.prev)
-        segs = np.append(pk.segstart, pk.rad.size)
-        _gather(perm, segs, pk.rad.reshape(-1, 1), pk.segstart_r, pk.rad_r.reshape(-1, 1))
-        pk.sph[:nl] = sph[perm]
-        pk.half[:nl] = half[perm]
+        sph[:], half[:] = sph[order], half[order]  # rows by rank
+        pk.prev[:] = pts
         ball = np.ascontiguousarray(pk.sph[:nl, 0])
         offs = np.zeros(nl, np.int64)
         e, ev = np.zeros(0, np.int64), np.zeros(0)
@@ -885,7 +865,7 @@ class Contact:
         self.rebuilds += 1
         return True
 
-    def _narrow(self, pk: _Packed, alive, active, fresh: bool):
+    def _narrow(self, pk: _Packed, pts, alive, active, fresh: bool):
         """Overlapping segment pairs of the listed fish pairs that are due (``active`` (F,) bool or None:
         only pairs with an active fish), each check renewing the pair's gap bound; ``fresh``: every
         fish's spheres are current. Returns segment indices a, b, fish fi < fj, gap vector and point
@@ -907,34 +887,31 @@ class Contact:
             mark = np.zeros(nl, np.bool_)
             mark[pk.pi[sel]] = True
             mark[pk.pj[sel]] = True
-            _spheres(np.flatnonzero(mark), pk.prev, pk.pstart_r, pk.rad_r, pk.sph, pk.half)
+            ranks = np.flatnonzero(mark)
+            _spheres(pk.perm[ranks], ranks, pts, pk.pstart, pk.rad, pk.sph, pk.half)
         counts = np.empty(sel.size, np.int64)
         perm = pk.perm[:nl]
-        _narrow_count(sel, pk.pi, pk.pj, perm, pk.prev, pk.pstart_r, pk.rad_r, pk.sph, pk.half, pk.tau, D, pk.bound,
-                      counts)
+        _narrow_count(sel, pk.pi, pk.pj, perm, pts, pk.pstart, pk.rad, pk.sph, pk.half, pk.tau, D, pk.bound, counts)
         hit = np.flatnonzero(counts)
         which, n = sel[hit], counts[hit]
         offs = np.zeros(which.size, np.int64)
         np.cumsum(n[:-1], out=offs[1:])
         total = int(n.sum())
-        a, b, ri, rj = (np.empty(total, np.int64) for _ in range(4))
+        a, b, fi, fj = (np.empty(total, np.int64) for _ in range(4))
         vec, at, rsum = np.empty((total, 3)), np.empty((total, 3)), np.empty(total)
         if total:
-            _narrow_fill(which, offs, pk.pi, pk.pj, perm, pk.prev, pk.pstart_r, pk.rad_r, pk.sph, pk.half, pk.tau,
-                         a, b, ri, rj, vec, at, rsum)
-        fi, fj = perm[ri], perm[rj]  # ranks back to fish and segment numbers
-        a = pk.segstart[fi] + (a - pk.segstart_r[ri])
-        b = pk.segstart[fj] + (b - pk.segstart_r[rj])
+            _narrow_fill(which, offs, pk.pi, pk.pj, perm, pts, pk.pstart, pk.rad, pk.sph, pk.half, pk.tau, a, b, fi, fj,
+                         vec, at, rsum)
         o = np.lexsort((b, a))  # the response then does not depend on how the pairs were found
         return a[o], b[o], fi[o], fj[o], vec[o], at[o], rsum[o]
 
-    def _moved(self, pk: _Packed, groups, ranks, alive) -> tuple[bool, bool]:
-        """Add the motion of the fish of ``ranks`` since last seen, and rebuild once the two largest
+    def _moved(self, pk: _Packed, groups, fish, alive) -> tuple[bool, bool]:
+        """Add the motion of the fish ``fish`` since last seen, and rebuild once the two largest
         motions since the last rebuild reach the skin (an unlisted pair might then touch). Returns
         (finite, rebuilt)."""
         pts = self._points(groups, pk)
         nl = pk.nl
-        _motion(ranks, pts, pk.pstart, pk.perm[:nl], pk.prev, pk.pstart_r, pk.u, pk.D)
+        _motion(fish, pts, pk.pstart, pk.rank, pk.prev, pk.u, pk.D)
         top = _top2(pk.D[:nl], np.take(alive, pk.perm[:nl], out=pk.alive_r[:nl]))
         if not np.isfinite(top):
             return False, False
@@ -966,12 +943,12 @@ class Contact:
             fresh = True
         else:
             _mean_shift(self._centres(groups), pk.pos_prev, alive, pk.u)
-            ok, fresh = self._moved(pk, groups, np.arange(pk.nl), alive)
+            ok, fresh = self._moved(pk, groups, pk.everyone, alive)
             if not ok:
                 return 0
         found, active = 0, None
         for k in range(self.rounds):
-            a, b, fi, fj, vec, at, rsum = self._narrow(pk, alive, active, fresh)
+            a, b, fi, fj, vec, at, rsum = self._narrow(pk, self._points(groups, pk), alive, active, fresh)
             if fi.size == 0:
                 break
             if k == 0:
@@ -980,7 +957,7 @@ class Contact:
             active = np.zeros(alive.size, np.bool_)
             active[which] = True
             pk.u[:] = 0.0  # only the fish just shifted moved: no common translation
-            ok, fresh = self._moved(pk, groups, np.sort(pk.rank[which]), alive)
+            ok, fresh = self._moved(pk, groups, which, alive)
             if not ok:
                 break
         return found

@@ -248,14 +248,15 @@ def overlap_depth(b: Bodies, a: np.ndarray, bb: np.ndarray, vec: np.ndarray) -> 
 
 # --------------------------------------------------------------------------- the response's broad and narrow phase
 
-CHUNKS = 4  # bounding spheres per fish below its own: chunks of consecutive segments
+CHUNKS = 4  # bounding spheres per fish below its own: chunks of consecutive segments (_chunks lists 4)
 
 
 @njit(cache=True, inline="always")
-def _chunk(n, k):
-    """First segment of chunk k (0..CHUNKS) of a fish of n segments (fewer segments: one per chunk)."""
+def _chunks(n):
+    """First segment of each chunk k = 0..CHUNKS (the last: n) of a fish of n segments (fewer segments
+    than chunks: one each), a 5-tuple: one integer division each per fish and check, not per loop."""
     m = min(n, CHUNKS)
-    return min(k, m) * n // m
+    return 0, min(1, m) * n // m, min(2, m) * n // m, min(3, m) * n // m, n
 
 
 SLACK = 1e-7  # m: the skip test's margin for rounding in the bounds (coordinates of 1e3 m err by ~1e-13 m)
@@ -264,29 +265,39 @@ PARALLEL_MIN = 4096  # fish per kernel call below which one thread does it: waki
 
 @njit(cache=True, inline="always")
 def _sphere_of(f, w, pts, pstart, rad, sph, half):
-    """The spheres of fish f into row w (see :func:`_spheres`)."""
+    """The spheres of fish f into row w (see :func:`_spheres`). Each radius is the farthest point from
+    the centre as computed, so the sphere holds its points however the centre rounds."""
     p0 = pstart[f]
     n = pstart[f + 1] - p0 - 1
     s0 = p0 - f
-    tx = 0.0
-    ty = 0.0
-    tz = 0.0
-    for q in range(p0, p0 + n + 1):
-        tx += pts[q, 0]
-        ty += pts[q, 1]
-        tz += pts[q, 2]
-    tx /= n + 1
-    ty /= n + 1
-    tz /= n + 1
+    px = pts[p0, 0]
+    py = pts[p0, 1]
+    pz = pts[p0, 2]
+    tx = px
+    ty = py
+    tz = pz
     h = 0.0
-    for q in range(p0, p0 + n):
-        h = max(h, (pts[q + 1, 0] - pts[q, 0]) ** 2 + (pts[q + 1, 1] - pts[q, 1]) ** 2
-                + (pts[q + 1, 2] - pts[q, 2]) ** 2)
+    for q in range(p0 + 1, p0 + n + 1):  # one pass: the mean point and the longest segment
+        x = pts[q, 0]
+        y = pts[q, 1]
+        z = pts[q, 2]
+        tx += x
+        ty += y
+        tz += z
+        h = max(h, (x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2)
+        px = x
+        py = y
+        pz = z
+    c = 1.0 / (n + 1)
+    tx *= c
+    ty *= c
+    tz *= c
     half[w] = 0.5 * np.sqrt(h)
     big = 0.0
+    bounds = _chunks(n)
     for k in range(CHUNKS):
-        u0 = _chunk(n, k)
-        u1 = _chunk(n, k + 1)
+        u0 = bounds[k]
+        u1 = bounds[k + 1]
         if u1 <= u0:
             sph[w, 1 + k, 3] = -np.inf  # an empty chunk meets nothing
             continue
@@ -297,10 +308,10 @@ def _sphere_of(f, w, pts, pstart, rad, sph, half):
             sx += pts[q, 0]
             sy += pts[q, 1]
             sz += pts[q, 2]
-        m = u1 - u0 + 1
-        sx /= m
-        sy /= m
-        sz /= m
+        c = 1.0 / (u1 - u0 + 1)
+        sx *= c
+        sy *= c
+        sz *= c
         far = 0.0
         for q in range(p0 + u0, p0 + u1 + 1):
             far = max(far, (pts[q, 0] - sx) ** 2 + (pts[q, 1] - sy) ** 2 + (pts[q, 2] - sz) ** 2)
@@ -477,6 +488,23 @@ def _incidence(pi, pj, n):
     return start, inc
 
 
+@njit(cache=True)
+def _carry(pi, pj, perm, rank0, D0, inc_start0, inc0, pi0, pj0, bound0, bound):
+    """Raise the new list's gap bounds ``bound`` (pairs ``pi``, ``pj`` by the new ranks ``perm``) to what
+    the old list knew of the same fish pair: its bound ``bound0`` less both fish's motion ``D0`` since
+    (a lower bound of their gap now). Old ranks ``rank0`` by fish; pairs of each old rank ``inc0``."""
+    for k in range(pi.shape[0]):
+        oi = rank0[perm[pi[k]]]
+        oj = rank0[perm[pj[k]]]
+        if oi < 0 or oj < 0:
+            continue
+        for t in range(inc_start0[oi], inc_start0[oi + 1]):
+            q = inc0[t]
+            if pi0[q] + pj0[q] - oi == oj:  # the other fish of old pair q
+                bound[k] = max(bound[k], bound0[q] - D0[oi] - D0[oj])
+                break
+
+
 @njit(cache=True, inline="always")
 def _pair_hits(i, j, fa, fb, pts, pstart, rad, sph, half, tau, fill, k0, a_out, b_out, fi, fj, vec, at, rsum):
     """Overlapping segment pairs of fish ``fa`` and ``fb`` (spheres ``sph[i]``, ``sph[j]``, half segments
@@ -494,8 +522,8 @@ def _pair_hits(i, j, fa, fb, pts, pstart, rad, sph, half, tau, fill, k0, a_out, 
     if d2 >= (r + tau) ** 2:
         return 0, np.sqrt(d2) - r
     lb = np.inf
-    ni = pstart[fa + 1] - pstart[fa] - 1
-    nj = pstart[fb + 1] - pstart[fb] - 1
+    ci_at = _chunks(pstart[fa + 1] - pstart[fa] - 1)
+    cj_at = _chunks(pstart[fb + 1] - pstart[fb] - 1)
     k = k0
     for ci in range(1, CHUNKS + 1):
         if x[ci, 3] < 0.0:
@@ -513,7 +541,7 @@ def _pair_hits(i, j, fa, fb, pts, pstart, rad, sph, half, tau, fill, k0, a_out, 
             if d2 >= (r + tau) ** 2:
                 lb = min(lb, np.sqrt(d2) - r)
                 continue
-            for u in range(_chunk(ni, ci - 1), _chunk(ni, ci)):
+            for u in range(ci_at[ci - 1], ci_at[ci]):
                 qa = pstart[fa] + u
                 a = qa - fa
                 ax = 0.5 * (pts[qa, 0] + pts[qa + 1, 0])
@@ -525,7 +553,7 @@ def _pair_hits(i, j, fa, fb, pts, pstart, rad, sph, half, tau, fill, k0, a_out, 
                 if d2 >= (r + tau) ** 2:
                     lb = min(lb, np.sqrt(d2) - r)
                     continue
-                for v in range(_chunk(nj, cj - 1), _chunk(nj, cj)):
+                for v in range(cj_at[cj - 1], cj_at[cj]):
                     qb = pstart[fb] + v
                     b = qb - fb
                     rr = rad[a] + rad[b]
@@ -827,9 +855,12 @@ class Contact:
             return groups[0].position
         return np.concatenate([g.position for g in groups])
 
-    def _broad(self, pk: _Packed, pts, pos, alive: np.ndarray) -> bool:
+    def _broad(self, pk: _Packed, pts, pos, alive: np.ndarray, carry: bool = False) -> bool:
         """Renumber the live fish in cell order and rebuild the fish-pair list from their current spheres
-        (left in ``pk.sph``); False if a fish is not finite (nothing rebuilt)."""
+        (left in ``pk.sph``); False if a fish is not finite (nothing rebuilt). ``carry``: the motion is
+        current, and pairs of the old list keep their gap bound (less the motion since) where it is the
+        higher."""
+        old = (pk.rank.copy(), pk.D[:pk.nl].copy(), pk.inc_start, pk.inc, pk.pi, pk.pj, pk.bound) if carry else None
         live = np.flatnonzero(alive)
         nl = live.size
         sph, half = pk.sph[:nl], pk.half[:nl]
@@ -855,6 +886,8 @@ class Contact:
         total = int(counts.sum())
         pk.pi, pk.pj, pk.bound = np.empty(total, np.int64), np.empty(total, np.int64), np.empty(total)
         _sphere_scan(ball, pk.skin, lo, cell, dims, start, offs, True, pk.pi, pk.pj, pk.bound)
+        if old is not None:
+            _carry(pk.pi, pk.pj, perm, *old, pk.bound)
         pk.inc_start, pk.inc = _incidence(pk.pi, pk.pj, nl)
         pk.nl = nl
         pk.pos_prev[:] = pos
@@ -916,7 +949,7 @@ class Contact:
         if not np.isfinite(top):
             return False, False
         if top + SLACK >= pk.skin:
-            return self._broad(pk, pts, self._centres(groups), alive), True
+            return self._broad(pk, pts, self._centres(groups), alive, carry=True), True
         return True, False
 
     # -- the stage -------------------------------------------------------------

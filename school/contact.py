@@ -11,7 +11,9 @@ midpoints, cell size one segment length plus twice the largest half-width (plus
 any extra reach), so the 27 cells around a midpoint hold every segment that can
 touch it: O(N·n) for N fish of n segments at a school's density. The response
 runs every step and searches more cheaply (see :class:`Contact`): a Verlet list
-of fish pairs from bounding spheres, then chunk spheres, then capsules.
+of fish pairs from bounding spheres, each pair skipped while a lower bound of
+its gap (from its last check, less both fish's motion since) stays positive,
+then chunk spheres, then capsules.
 
 The response (:class:`Contact`, run by :meth:`school.simulation.Simulation.step`
 after every group has moved) acts on every overlapping segment pair of two
@@ -435,38 +437,55 @@ def _top2(D, alive):
     return a + b
 
 
+@njit(cache=True, inline="always")
+def _scan_one(i, ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
+    """The pairs of sphere i (see :func:`_sphere_scan`)."""
+    bx = ball[i, 0]
+    by = ball[i, 1]
+    bz = ball[i, 2]
+    br = ball[i, 3] + skin
+    cx = min(max(int((bx - lo[0]) / cell), 0), dims[0] - 1)
+    cy = min(max(int((by - lo[1]) / cell), 0), dims[1] - 1)
+    cz = min(max(int((bz - lo[2]) / cell), 0), dims[2] - 1)
+    k = offs[i] if fill else 0
+    for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+        for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+            for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                e = (ax * dims[1] + ay) * dims[2] + az
+                for j in range(max(start[e], i + 1), start[e + 1]):
+                    r = br + ball[j, 3]
+                    d2 = (ball[j, 0] - bx) ** 2 + (ball[j, 1] - by) ** 2 + (ball[j, 2] - bz) ** 2
+                    if d2 >= r * r:
+                        continue
+                    if fill:
+                        pi[k] = i
+                        pj[k] = j
+                        gap[k] = np.sqrt(d2) - ball[i, 3] - ball[j, 3]
+                    k += 1
+    if not fill:
+        offs[i] = k
+
+
 @njit(cache=True, parallel=True)
+def _sphere_scan_par(ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
+    for i in prange(ball.shape[0]):
+        _scan_one(i, ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap)
+
+
+@njit(cache=True)
+def _sphere_scan_ser(ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
+    for i in range(ball.shape[0]):
+        _scan_one(i, ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap)
+
+
 def _sphere_scan(ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
     """Fish pairs whose bounding spheres ``ball`` (M, 4) (in cell order: rank r is the r-th) are closer
     than ``skin`` m, each once (ranks i < j), through a cell list over the centres (cell ≥ 2·max R +
     skin: the 27 cells around a centre hold every candidate; ``start`` (cells + 1,) the first rank of
     each). ``fill`` False: count per rank into ``offs``; True: write the pairs from ``offs[i]`` on, with
     their sphere gap ``gap`` m (a lower bound of their surface gap)."""
-    for i in prange(ball.shape[0]):
-        bx = ball[i, 0]
-        by = ball[i, 1]
-        bz = ball[i, 2]
-        br = ball[i, 3] + skin
-        cx = min(max(int((bx - lo[0]) / cell), 0), dims[0] - 1)
-        cy = min(max(int((by - lo[1]) / cell), 0), dims[1] - 1)
-        cz = min(max(int((bz - lo[2]) / cell), 0), dims[2] - 1)
-        k = offs[i] if fill else 0
-        for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-            for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-                for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
-                    e = (ax * dims[1] + ay) * dims[2] + az
-                    for j in range(max(start[e], i + 1), start[e + 1]):
-                        r = br + ball[j, 3]
-                        d2 = (ball[j, 0] - bx) ** 2 + (ball[j, 1] - by) ** 2 + (ball[j, 2] - bz) ** 2
-                        if d2 >= r * r:
-                            continue
-                        if fill:
-                            pi[k] = i
-                            pj[k] = j
-                            gap[k] = np.sqrt(d2) - ball[i, 3] - ball[j, 3]
-                        k += 1
-        if not fill:
-            offs[i] = k
+    kernel = _sphere_scan_par if ball.shape[0] >= PARALLEL_MIN else _sphere_scan_ser
+    kernel(ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap)
 
 
 @njit(cache=True)
@@ -581,15 +600,32 @@ def _pair_hits(i, j, fa, fb, pts, pstart, rad, sph, half, tau, fill, k0, a_out, 
     return k - k0, lb
 
 
+@njit(cache=True, inline="always")
+def _due_one(k, pi, pj, alive, D, bound):
+    """Whether listed pair k is due (see :func:`_due`)."""
+    i = pi[k]
+    j = pj[k]
+    return alive[i] and alive[j] and D[i] + D[j] + SLACK >= bound[k]
+
+
 @njit(cache=True, parallel=True)
+def _due_par(pi, pj, alive, D, bound, due):
+    for k in prange(pi.shape[0]):
+        due[k] = _due_one(k, pi, pj, alive, D, bound)
+
+
+@njit(cache=True)
+def _due_ser(pi, pj, alive, D, bound, due):
+    for k in range(pi.shape[0]):
+        due[k] = _due_one(k, pi, pj, alive, D, bound)
+
+
 def _due(pi, pj, alive, D, bound, due):
     """``due[k]``: listed pair k (both fish alive) may touch now: the two fish's motion since the
     rebuild, ``D`` m, has reached ``bound[k]`` m, the lower bound of their surfaces' gap at its last
     check plus their motion then. All by rank."""
-    for k in prange(pi.shape[0]):
-        i = pi[k]
-        j = pj[k]
-        due[k] = alive[i] and alive[j] and D[i] + D[j] + SLACK >= bound[k]
+    # a pair's test costs about a sixteenth of a fish's motion
+    (_due_par if pi.size >= 16 * PARALLEL_MIN else _due_ser)(pi, pj, alive, D, bound, due)
 
 
 @njit(cache=True)
@@ -599,12 +635,10 @@ def _due_of(ranks, inc_start, inc, pi, pj, alive, active, D, bound):
     for r in ranks:
         for t in range(inc_start[r], inc_start[r + 1]):
             k = inc[t]
-            i = pi[k]
-            j = pj[k]
-            other = j if i == r else i
+            other = pj[k] if pi[k] == r else pi[k]
             if other < r and active[other]:
                 continue  # listed under the other rank
-            if alive[i] and alive[j] and D[i] + D[j] + SLACK >= bound[k]:
+            if _due_one(k, pi, pj, alive, D, bound):
                 out.append(k)
     return np.array(out, np.int64)
 

@@ -602,10 +602,11 @@ def _pair_hits(i, j, fa, fb, pts, pstart, rad, sph, half, tau, fill, k0, a_out, 
 
 @njit(cache=True, inline="always")
 def _due_one(k, pi, pj, alive, D, bound):
-    """Whether listed pair k is due (see :func:`_due`)."""
+    """Whether listed pair k is due (see :func:`_due`). Bitwise: a returned ``and`` chain compiles to
+    code 20 times slower."""
     i = pi[k]
     j = pj[k]
-    return alive[i] and alive[j] and D[i] + D[j] + SLACK >= bound[k]
+    return (D[i] + D[j] + SLACK >= bound[k]) & alive[i] & alive[j]
 
 
 @njit(cache=True, parallel=True)

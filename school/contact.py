@@ -11,7 +11,9 @@ midpoints, cell size one segment length plus twice the largest half-width (plus
 any extra reach), so the 27 cells around a midpoint hold every segment that can
 touch it: O(N·n) for N fish of n segments at a school's density. The response
 runs every step and searches more cheaply (see :class:`Contact`): a Verlet list
-of fish pairs from bounding spheres, then chunk spheres, then capsules.
+of fish pairs from bounding spheres, each pair skipped while a lower bound of
+its gap (from its last check, less both fish's motion since) stays positive,
+then chunk spheres, then capsules.
 
 The response (:class:`Contact`, run by :meth:`school.simulation.Simulation.step`
 after every group has moved) acts on every overlapping segment pair of two
@@ -248,197 +250,452 @@ def overlap_depth(b: Bodies, a: np.ndarray, bb: np.ndarray, vec: np.ndarray) -> 
 
 # --------------------------------------------------------------------------- the response's broad and narrow phase
 
-CHUNKS = 4  # bounding spheres per fish below its own: chunks of consecutive segments
+CHUNKS = 4  # bounding spheres per fish below its own: chunks of consecutive segments (_chunks lists 4)
 
 
 @njit(cache=True, inline="always")
-def _chunk(n, k):
-    """First segment of chunk k (0..CHUNKS) of a fish of n segments (fewer segments: one per chunk)."""
+def _chunks(n):
+    """First segment of each chunk k = 0..CHUNKS (the last: n) of a fish of n segments (fewer segments
+    than chunks: one each), a 5-tuple: one integer division each per fish and check, not per loop."""
     m = min(n, CHUNKS)
-    return min(k, m) * n // m
+    return 0, min(1, m) * n // m, min(2, m) * n // m, min(3, m) * n // m, n
 
 
-@njit(cache=True, parallel=True)
-def _spheres(which, pts, pstart, rad, sph, half, c0, R0, drift):
-    """Bounding spheres of each fish f of ``which`` (its points ``pstart[f]:pstart[f+1]`` of ``pts``
-    (Q, 3) m, its segments from ``pstart[f] − f``), each (centre (3), radius) m: ``sph[f, 1 + k]`` of
-    the surface of chunk k of its segments (centre: the chunk's mean backbone point), ``sph[f, 0]`` of
-    the whole fish (centre: its mean backbone point; radius: the farthest chunk sphere). ``drift[f]``
-    m: how far the fish's sphere can have grown toward another since the reference ``c0``, ``R0``
-    (centre moved plus radius grown). ``half[f]`` m: its longest segment's half length."""
-    for w in prange(which.shape[0]):
-        f = which[w]
-        p0 = pstart[f]
-        n = pstart[f + 1] - p0 - 1
-        s0 = p0 - f
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        for q in range(p0, p0 + n + 1):
-            tx += pts[q, 0]
-            ty += pts[q, 1]
-            tz += pts[q, 2]
-        tx /= n + 1
-        ty /= n + 1
-        tz /= n + 1
-        h = 0.0
-        for q in range(p0, p0 + n):
-            h = max(h, (pts[q + 1, 0] - pts[q, 0]) ** 2 + (pts[q + 1, 1] - pts[q, 1]) ** 2
-                    + (pts[q + 1, 2] - pts[q, 2]) ** 2)
-        half[f] = 0.5 * np.sqrt(h)
-        big = 0.0
-        for k in range(CHUNKS):
-            u0 = _chunk(n, k)
-            u1 = _chunk(n, k + 1)
-            if u1 <= u0:
-                sph[f, 1 + k, 3] = -np.inf  # an empty chunk meets nothing
-                continue
-            sx = 0.0
-            sy = 0.0
-            sz = 0.0
-            for q in range(p0 + u0, p0 + u1 + 1):
-                sx += pts[q, 0]
-                sy += pts[q, 1]
-                sz += pts[q, 2]
-            m = u1 - u0 + 1
-            sx /= m
-            sy /= m
-            sz /= m
-            far = 0.0
-            for q in range(p0 + u0, p0 + u1 + 1):
-                far = max(far, (pts[q, 0] - sx) ** 2 + (pts[q, 1] - sy) ** 2 + (pts[q, 2] - sz) ** 2)
-            r = 0.0
-            for t in range(s0 + u0, s0 + u1):
-                r = max(r, rad[t])
-            r += np.sqrt(far)
-            sph[f, 1 + k, 0] = sx
-            sph[f, 1 + k, 1] = sy
-            sph[f, 1 + k, 2] = sz
-            sph[f, 1 + k, 3] = r
-            big = max(big, np.sqrt((sx - tx) ** 2 + (sy - ty) ** 2 + (sz - tz) ** 2) + r)
-        sph[f, 0, 0] = tx
-        sph[f, 0, 1] = ty
-        sph[f, 0, 2] = tz
-        sph[f, 0, 3] = big
-        dx = tx - c0[f, 0]
-        dy = ty - c0[f, 1]
-        dz = tz - c0[f, 2]
-        drift[f] = np.sqrt(dx * dx + dy * dy + dz * dz) + max(big - R0[f], 0.0)
-
-
-@njit(cache=True, parallel=True)
-def _sphere_scan(ball, alive, skin, lo, cell, dims, start, order, offs, fill, pi, pj):
-    """Fish pairs (i < j, both alive) whose bounding spheres ``ball`` (F, 4) are closer than ``skin`` m,
-    through a cell list over the centres (cell ≥ 2·max R + skin: the 27 cells around a centre hold
-    every candidate). ``fill`` False: count per fish into ``offs``; True: write the pairs from
-    ``offs[i]`` on."""
-    for i in prange(ball.shape[0]):
-        if not alive[i]:
-            if not fill:
-                offs[i] = 0
-            continue
-        cx = min(max(int((ball[i, 0] - lo[0]) / cell), 0), dims[0] - 1)
-        cy = min(max(int((ball[i, 1] - lo[1]) / cell), 0), dims[1] - 1)
-        cz = min(max(int((ball[i, 2] - lo[2]) / cell), 0), dims[2] - 1)
-        k = offs[i] if fill else 0
-        for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-            for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-                for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
-                    e = (ax * dims[1] + ay) * dims[2] + az
-                    for p in range(start[e], start[e + 1]):
-                        j = order[p]
-                        if j <= i or not alive[j]:
-                            continue
-                        r = ball[i, 3] + ball[j, 3] + skin
-                        if ((ball[j, 0] - ball[i, 0]) ** 2 + (ball[j, 1] - ball[i, 1]) ** 2
-                                + (ball[j, 2] - ball[i, 2]) ** 2) >= r * r:
-                            continue
-                        if fill:
-                            pi[k] = i
-                            pj[k] = j
-                        k += 1
-        if not fill:
-            offs[i] = k
+SLACK = 1e-7  # m: the skip test's margin for rounding in the bounds (coordinates of 1e3 m err by ~1e-13 m)
+PARALLEL_MIN = 4096  # fish per kernel call below which one thread does it: waking the others costs more
 
 
 @njit(cache=True, inline="always")
-def _pair_hits(i, j, pts, pstart, rad, sph, half, fill, k0, a_out, b_out, fi, fj, vec, at, rsum):
-    """Overlapping segment pairs of fish i and j: their bounding spheres first, then each chunk's
+def _sphere_of(f, w, pts, pstart, rad, sph, half):
+    """The spheres of fish f into row w (see :func:`_spheres`). Each radius is the farthest point from
+    the centre as computed, so the sphere holds its points however the centre rounds."""
+    p0 = pstart[f]
+    n = pstart[f + 1] - p0 - 1
+    s0 = p0 - f
+    px = pts[p0, 0]
+    py = pts[p0, 1]
+    pz = pts[p0, 2]
+    tx = px
+    ty = py
+    tz = pz
+    h = 0.0
+    for q in range(p0 + 1, p0 + n + 1):  # one pass: the mean point and the longest segment
+        x = pts[q, 0]
+        y = pts[q, 1]
+        z = pts[q, 2]
+        tx += x
+        ty += y
+        tz += z
+        h = max(h, (x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2)
+        px = x
+        py = y
+        pz = z
+    c = 1.0 / (n + 1)
+    tx *= c
+    ty *= c
+    tz *= c
+    half[w] = 0.5 * np.sqrt(h)
+    big = 0.0
+    bounds = _chunks(n)
+    for k in range(CHUNKS):
+        u0 = bounds[k]
+        u1 = bounds[k + 1]
+        if u1 <= u0:
+            sph[w, 1 + k, 3] = -np.inf  # an empty chunk meets nothing
+            continue
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for q in range(p0 + u0, p0 + u1 + 1):
+            sx += pts[q, 0]
+            sy += pts[q, 1]
+            sz += pts[q, 2]
+        c = 1.0 / (u1 - u0 + 1)
+        sx *= c
+        sy *= c
+        sz *= c
+        far = 0.0
+        for q in range(p0 + u0, p0 + u1 + 1):
+            far = max(far, (pts[q, 0] - sx) ** 2 + (pts[q, 1] - sy) ** 2 + (pts[q, 2] - sz) ** 2)
+        r = 0.0
+        for t in range(s0 + u0, s0 + u1):
+            r = max(r, rad[t])
+        r += np.sqrt(far)
+        sph[w, 1 + k, 0] = sx
+        sph[w, 1 + k, 1] = sy
+        sph[w, 1 + k, 2] = sz
+        sph[w, 1 + k, 3] = r
+        big = max(big, np.sqrt((sx - tx) ** 2 + (sy - ty) ** 2 + (sz - tz) ** 2) + r)
+    sph[w, 0, 0] = tx
+    sph[w, 0, 1] = ty
+    sph[w, 0, 2] = tz
+    sph[w, 0, 3] = big
+
+
+@njit(cache=True, parallel=True)
+def _spheres_par(which, rows, pts, pstart, rad, sph, half):
+    for w in prange(which.shape[0]):
+        _sphere_of(which[w], rows[w], pts, pstart, rad, sph, half)
+
+
+@njit(cache=True)
+def _spheres_one(which, rows, pts, pstart, rad, sph, half):
+    for w in range(which.shape[0]):
+        _sphere_of(which[w], rows[w], pts, pstart, rad, sph, half)
+
+
+def _spheres(which, rows, pts, pstart, rad, sph, half):
+    """Bounding spheres of each fish f = ``which[w]`` (its points ``pstart[f]:pstart[f+1]`` of ``pts``
+    (Q, 3) m, its segments' radii from ``rad[pstart[f] − f]``) into row ``rows[w]``, each (centre (3),
+    radius) m: ``sph[w, 1 + k]`` of the surface of chunk k of its segments (centre: the chunk's mean
+    backbone point), ``sph[w, 0]`` of the whole fish (centre: its mean backbone point; radius: the
+    farthest chunk sphere). ``half[w]`` m: its longest segment's half length."""
+    (_spheres_par if which.size >= PARALLEL_MIN else _spheres_one)(which, rows, pts, pstart, rad, sph, half)
+
+
+@njit(cache=True, inline="always")
+def _motion_of(f, pts, pstart, rank, prev, ux, uy, uz, D):
+    """The motion of fish f (see :func:`_motion`)."""
+    r = rank[f]
+    if r < 0:
+        return  # dead at the rebuild: listed nowhere
+    m = 0.0
+    for q in range(pstart[f], pstart[f + 1]):
+        x = pts[q, 0]
+        y = pts[q, 1]
+        z = pts[q, 2]
+        dx = x - prev[q, 0] - ux
+        dy = y - prev[q, 1] - uy
+        dz = z - prev[q, 2] - uz
+        m = max(m, dx * dx + dy * dy + dz * dz)
+        prev[q, 0] = x
+        prev[q, 1] = y
+        prev[q, 2] = z
+    D[r] += np.sqrt(m)
+
+
+@njit(cache=True, parallel=True)
+def _motion_par(fish, pts, pstart, rank, prev, u, D):
+    for w in prange(fish.shape[0]):
+        _motion_of(fish[w], pts, pstart, rank, prev, u[0], u[1], u[2], D)
+
+
+@njit(cache=True)
+def _motion_one(fish, pts, pstart, rank, prev, u, D):
+    for w in range(fish.shape[0]):
+        _motion_of(fish[w], pts, pstart, rank, prev, u[0], u[1], u[2], D)
+
+
+def _motion(fish, pts, pstart, rank, prev, u, D):
+    """Add to ``D[rank[f]]`` m the farthest any backbone point of each fish f of ``fish`` (its points
+    ``pstart[f]:pstart[f+1]`` of ``pts``) moved since ``prev`` (its points when last seen, then set to
+    the current ones), less the common translation ``u`` (3,) m. Every point of its capsules (convex
+    combinations of two backbone points, radii fixed) has then moved at most ``D[r]`` since ``D`` was
+    zeroed, relative to any other fish's moved at most its own."""
+    (_motion_par if fish.size >= PARALLEL_MIN else _motion_one)(fish, pts, pstart, rank, prev, u, D)
+
+
+@njit(cache=True)
+def _mean_shift(pos, pos_prev, alive, u):
+    """Mean displacement of the live fish's centres since ``pos_prev`` (then set to ``pos``) into ``u``
+    (3,) m: any vector common to all fish keeps the bounds valid; this one makes a school's shared
+    cruise cost nothing."""
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    n = 0
+    for f in range(pos.shape[0]):
+        if alive[f]:
+            sx += pos[f, 0] - pos_prev[f, 0]
+            sy += pos[f, 1] - pos_prev[f, 1]
+            sz += pos[f, 2] - pos_prev[f, 2]
+            n += 1
+        pos_prev[f, 0] = pos[f, 0]
+        pos_prev[f, 1] = pos[f, 1]
+        pos_prev[f, 2] = pos[f, 2]
+    n = max(n, 1)
+    u[0] = sx / n
+    u[1] = sy / n
+    u[2] = sz / n
+
+
+@njit(cache=True)
+def _top2(D, alive):
+    """Sum of the two largest ``D`` of live fish, m (NaN if any is not finite)."""
+    a = 0.0
+    b = 0.0
+    for f in range(D.shape[0]):
+        if alive[f]:
+            d = D[f]
+            if not np.isfinite(d):
+                return np.nan
+            if d > a:
+                b = a
+                a = d
+            elif d > b:
+                b = d
+    return a + b
+
+
+@njit(cache=True, inline="always")
+def _scan_one(i, ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
+    """The pairs of sphere i (see :func:`_sphere_scan`)."""
+    bx = ball[i, 0]
+    by = ball[i, 1]
+    bz = ball[i, 2]
+    br = ball[i, 3] + skin
+    cx = min(max(int((bx - lo[0]) / cell), 0), dims[0] - 1)
+    cy = min(max(int((by - lo[1]) / cell), 0), dims[1] - 1)
+    cz = min(max(int((bz - lo[2]) / cell), 0), dims[2] - 1)
+    k = offs[i] if fill else 0
+    for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+        for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+            for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                e = (ax * dims[1] + ay) * dims[2] + az
+                for j in range(max(start[e], i + 1), start[e + 1]):
+                    r = br + ball[j, 3]
+                    d2 = (ball[j, 0] - bx) ** 2 + (ball[j, 1] - by) ** 2 + (ball[j, 2] - bz) ** 2
+                    if d2 >= r * r:
+                        continue
+                    if fill:
+                        pi[k] = i
+                        pj[k] = j
+                        gap[k] = np.sqrt(d2) - ball[i, 3] - ball[j, 3]
+                    k += 1
+    if not fill:
+        offs[i] = k
+
+
+@njit(cache=True, parallel=True)
+def _sphere_scan_par(ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
+    for i in prange(ball.shape[0]):
+        _scan_one(i, ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap)
+
+
+@njit(cache=True)
+def _sphere_scan_ser(ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
+    for i in range(ball.shape[0]):
+        _scan_one(i, ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap)
+
+
+def _sphere_scan(ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
+    """Fish pairs whose bounding spheres ``ball`` (M, 4) (in cell order: rank r is the r-th) are closer
+    than ``skin`` m, each once (ranks i < j), through a cell list over the centres (cell ≥ 2·max R +
+    skin: the 27 cells around a centre hold every candidate; ``start`` (cells + 1,) the first rank of
+    each). ``fill`` False: count per rank into ``offs``; True: write the pairs from ``offs[i]`` on, with
+    their sphere gap ``gap`` m (a lower bound of their surface gap)."""
+    kernel = _sphere_scan_par if ball.shape[0] >= PARALLEL_MIN else _sphere_scan_ser
+    kernel(ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap)
+
+
+@njit(cache=True)
+def _incidence(pi, pj, n):
+    """For each of ``n`` ranks, the listed pairs it is in: CSR offsets (n+1,) and pair indices (2P,)."""
+    start = np.zeros(n + 1, np.int64)
+    for k in range(pi.shape[0]):
+        start[pi[k] + 1] += 1
+        start[pj[k] + 1] += 1
+    for r in range(n):
+        start[r + 1] += start[r]
+    fill = start[:-1].copy()
+    inc = np.empty(2 * pi.shape[0], np.int64)
+    for k in range(pi.shape[0]):
+        inc[fill[pi[k]]] = k
+        fill[pi[k]] += 1
+        inc[fill[pj[k]]] = k
+        fill[pj[k]] += 1
+    return start, inc
+
+
+@njit(cache=True)
+def _carry(pi, pj, perm, rank0, D0, inc_start0, inc0, pi0, pj0, bound0, bound):
+    """Raise the new list's gap bounds ``bound`` (pairs ``pi``, ``pj`` by the new ranks ``perm``) to what
+    the old list knew of the same fish pair: its bound ``bound0`` less both fish's motion ``D0`` since
+    (a lower bound of their gap now). Old ranks ``rank0`` by fish; pairs of each old rank ``inc0``."""
+    for k in range(pi.shape[0]):
+        oi = rank0[perm[pi[k]]]
+        oj = rank0[perm[pj[k]]]
+        if oi < 0 or oj < 0:
+            continue
+        for t in range(inc_start0[oi], inc_start0[oi + 1]):
+            q = inc0[t]
+            if pi0[q] + pj0[q] - oi == oj:  # the other fish of old pair q
+                bound[k] = max(bound[k], bound0[q] - D0[oi] - D0[oj])
+                break
+
+
+@njit(cache=True, inline="always")
+def _pair_hits(i, j, fa, fb, pts, pstart, rad, sph, half, tau, fill, k0, a_out, b_out, fi, fj, vec, at, rsum):
+    """Overlapping segment pairs of fish ``fa`` and ``fb`` (spheres ``sph[i]``, ``sph[j]``, half segments
+    ``half[i]``, ``half[j]``): their bounding spheres first, then each chunk's
     against the other fish's, then chunk against chunk, then each segment of one chunk against the
     other chunk's sphere, then midpoint bounds (``half`` (F,) m: each fish's longest half segment),
-    then the exact capsule test. Returns their count; ``fill``: also writes them from ``k0`` on."""
+    then the exact capsule test. Returns their count and a lower bound of the two surfaces' gap, m
+    (the least over the tests of distance less radii: each bounds the capsules below it). A test
+    descends where that gap is below ``tau`` m, not only below 0, so the bound is close to the true
+    gap where it is small. ``fill``: also writes the pairs from ``k0`` on."""
     x = sph[i]
     y = sph[j]
     r = x[0, 3] + y[0, 3]
-    if (x[0, 0] - y[0, 0]) ** 2 + (x[0, 1] - y[0, 1]) ** 2 + (x[0, 2] - y[0, 2]) ** 2 >= r * r:
-        return 0
-    ni = pstart[i + 1] - pstart[i] - 1
-    nj = pstart[j + 1] - pstart[j] - 1
+    d2 = (x[0, 0] - y[0, 0]) ** 2 + (x[0, 1] - y[0, 1]) ** 2 + (x[0, 2] - y[0, 2]) ** 2
+    if d2 >= (r + tau) ** 2:
+        return 0, np.sqrt(d2) - r
+    lb = np.inf
+    ci_at = _chunks(pstart[fa + 1] - pstart[fa] - 1)
+    cj_at = _chunks(pstart[fb + 1] - pstart[fb] - 1)
     k = k0
     for ci in range(1, CHUNKS + 1):
+        if x[ci, 3] < 0.0:
+            continue
         r = x[ci, 3] + y[0, 3]
-        if x[ci, 3] < 0.0 or (x[ci, 0] - y[0, 0]) ** 2 + (x[ci, 1] - y[0, 1]) ** 2 + (x[ci, 2] - y[0, 2]) ** 2 >= r * r:
+        d2 = (x[ci, 0] - y[0, 0]) ** 2 + (x[ci, 1] - y[0, 1]) ** 2 + (x[ci, 2] - y[0, 2]) ** 2
+        if d2 >= (r + tau) ** 2:
+            lb = min(lb, np.sqrt(d2) - r)
             continue
         for cj in range(1, CHUNKS + 1):
-            r = x[ci, 3] + y[cj, 3]
-            if (y[cj, 3] < 0.0 or (x[ci, 0] - y[cj, 0]) ** 2 + (x[ci, 1] - y[cj, 1]) ** 2
-                    + (x[ci, 2] - y[cj, 2]) ** 2 >= r * r):
+            if y[cj, 3] < 0.0:
                 continue
-            for u in range(_chunk(ni, ci - 1), _chunk(ni, ci)):
-                qa = pstart[i] + u
-                a = qa - i
+            r = x[ci, 3] + y[cj, 3]
+            d2 = (x[ci, 0] - y[cj, 0]) ** 2 + (x[ci, 1] - y[cj, 1]) ** 2 + (x[ci, 2] - y[cj, 2]) ** 2
+            if d2 >= (r + tau) ** 2:
+                lb = min(lb, np.sqrt(d2) - r)
+                continue
+            for u in range(ci_at[ci - 1], ci_at[ci]):
+                qa = pstart[fa] + u
+                a = qa - fa
                 ax = 0.5 * (pts[qa, 0] + pts[qa + 1, 0])
                 ay = 0.5 * (pts[qa, 1] + pts[qa + 1, 1])
                 az = 0.5 * (pts[qa, 2] + pts[qa + 1, 2])
                 # segment a (within half[i] of its midpoint, plus its radius) against chunk cj's sphere
                 r = half[i] + rad[a] + y[cj, 3]
-                if (ax - y[cj, 0]) ** 2 + (ay - y[cj, 1]) ** 2 + (az - y[cj, 2]) ** 2 >= r * r:
+                d2 = (ax - y[cj, 0]) ** 2 + (ay - y[cj, 1]) ** 2 + (az - y[cj, 2]) ** 2
+                if d2 >= (r + tau) ** 2:
+                    lb = min(lb, np.sqrt(d2) - r)
                     continue
-                for v in range(_chunk(nj, cj - 1), _chunk(nj, cj)):
-                    qb = pstart[j] + v
-                    b = qb - j
+                for v in range(cj_at[cj - 1], cj_at[cj]):
+                    qb = pstart[fb] + v
+                    b = qb - fb
                     rr = rad[a] + rad[b]
                     r = rr + half[i] + half[j]
-                    if ((ax - 0.5 * (pts[qb, 0] + pts[qb + 1, 0])) ** 2 + (ay - 0.5 * (pts[qb, 1] + pts[qb + 1, 1])) ** 2
-                            + (az - 0.5 * (pts[qb, 2] + pts[qb + 1, 2])) ** 2) >= r * r:
+                    d2 = ((ax - 0.5 * (pts[qb, 0] + pts[qb + 1, 0])) ** 2
+                          + (ay - 0.5 * (pts[qb, 1] + pts[qb + 1, 1])) ** 2
+                          + (az - 0.5 * (pts[qb, 2] + pts[qb + 1, 2])) ** 2)
+                    if d2 >= (r + tau) ** 2:
+                        lb = min(lb, np.sqrt(d2) - r)
                         continue
                     gx, gy, gz, mx, my, mz = _gap(pts[qa], pts[qa + 1], pts[qb], pts[qb + 1])
-                    if gx * gx + gy * gy + gz * gz >= rr * rr:
+                    g2 = gx * gx + gy * gy + gz * gz
+                    lb = min(lb, np.sqrt(g2) - rr)
+                    if g2 >= rr * rr:
                         continue
                     if fill:
                         a_out[k] = a
                         b_out[k] = b
-                        fi[k] = i
-                        fj[k] = j
+                        fi[k] = fa
+                        fj[k] = fb
                         vec[k, 0], vec[k, 1], vec[k, 2] = gx, gy, gz
                         at[k, 0], at[k, 1], at[k, 2] = mx, my, mz
                         rsum[k] = rr
                     k += 1
-    return k - k0
+    return k - k0, lb
+
+
+@njit(cache=True, inline="always")
+def _due_one(k, pi, pj, alive, D, bound):
+    """Whether listed pair k is due (see :func:`_due`). Bitwise: a returned ``and`` chain compiles to
+    code 20 times slower."""
+    i = pi[k]
+    j = pj[k]
+    return (D[i] + D[j] + SLACK >= bound[k]) & alive[i] & alive[j]
 
 
 @njit(cache=True, parallel=True)
-def _narrow_count(pi, pj, alive, active, pts, pstart, rad, sph, half, counts):
-    """Number of overlapping segment pairs of each listed fish pair (P,) into ``counts``; pairs with
-    a dead fish, or (``active`` non-empty) with neither fish active, count 0."""
+def _due_par(pi, pj, alive, D, bound, due):
+    for k in prange(pi.shape[0]):
+        due[k] = _due_one(k, pi, pj, alive, D, bound)
+
+
+@njit(cache=True)
+def _due_ser(pi, pj, alive, D, bound, due):
+    for k in range(pi.shape[0]):
+        due[k] = _due_one(k, pi, pj, alive, D, bound)
+
+
+def _due(pi, pj, alive, D, bound, due):
+    """``due[k]``: listed pair k (both fish alive) may touch now: the two fish's motion since the
+    rebuild, ``D`` m, has reached ``bound[k]`` m, the lower bound of their surfaces' gap at its last
+    check plus their motion then. All by rank."""
+    # a pair's test costs about a sixteenth of a fish's motion
+    (_due_par if pi.size >= 16 * PARALLEL_MIN else _due_ser)(pi, pj, alive, D, bound, due)
+
+
+@njit(cache=True)
+def _due_of(ranks, inc_start, inc, pi, pj, alive, active, D, bound):
+    """The due pairs (see :func:`_due`) with a fish of ``ranks`` (``active`` (M,) bool marks them), each once."""
+    out = []
+    for r in ranks:
+        for t in range(inc_start[r], inc_start[r + 1]):
+            k = inc[t]
+            other = pj[k] if pi[k] == r else pi[k]
+            if other < r and active[other]:
+                continue  # listed under the other rank
+            if _due_one(k, pi, pj, alive, D, bound):
+                out.append(k)
+    return np.array(out, np.int64)
+
+
+@njit(cache=True, inline="always")
+def _ordered(k, pi, pj, perm):
+    """Pair k's ranks, the fish of lower number first (its capsules are the first of each test)."""
+    i = pi[k]
+    j = pj[k]
+    if perm[i] > perm[j]:
+        return j, i
+    return i, j
+
+
+@njit(cache=True, inline="always")
+def _count_of(k, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound):
+    """Overlapping segment pairs of listed pair k, and its new gap bound (see :func:`_narrow_count`)."""
     e_i = np.zeros(0, np.int64)
     e_v = np.zeros((0, 3))
     e_r = np.zeros(0)
-    for k in prange(pi.shape[0]):
-        i = pi[k]
-        j = pj[k]
-        if not (alive[i] and alive[j]) or (active.shape[0] > 0 and not (active[i] or active[j])):
-            counts[k] = 0
-            continue
-        counts[k] = _pair_hits(i, j, pts, pstart, rad, sph, half, False, 0, e_i, e_i, e_i, e_i, e_v, e_v, e_r)
+    i, j = _ordered(k, pi, pj, perm)
+    n, lb = _pair_hits(i, j, perm[i], perm[j], pts, pstart, rad, sph, half, tau, False, 0, e_i, e_i, e_i, e_i, e_v,
+                       e_v, e_r)
+    bound[k] = lb + D[i] + D[j]
+    return n
 
 
 @njit(cache=True, parallel=True)
-def _narrow_fill(which, offs, pi, pj, pts, pstart, rad, sph, half, a_out, b_out, fi, fj, vec, at, rsum):
-    """Write the overlapping segment pairs of the fish pairs ``which`` from ``offs`` on (see _pair_hits)."""
-    for q in prange(which.shape[0]):
-        k = which[q]
-        _pair_hits(pi[k], pj[k], pts, pstart, rad, sph, half, True, offs[q], a_out, b_out, fi, fj, vec, at, rsum)
+def _narrow_count_par(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound, counts):
+    for q in prange(sel.shape[0]):
+        counts[q] = _count_of(sel[q], pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound)
+
+
+@njit(cache=True)
+def _narrow_count_one(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound, counts):
+    for q in range(sel.shape[0]):
+        counts[q] = _count_of(sel[q], pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound)
+
+
+def _narrow_count(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound, counts):
+    """Number of overlapping segment pairs of each listed pair ``sel`` (S,) into ``counts`` (S,), and
+    its new gap bound (the lower bound of the surface gap plus both fish's motion ``D``). Pairs, motion
+    and spheres by rank, points and radii by fish."""
+    # a check costs about what 8 fish's motion costs
+    kernel = _narrow_count_par if sel.size >= PARALLEL_MIN // 8 else _narrow_count_one
+    kernel(sel, pi, pj, perm, pts, pstart, rad, sph, half, tau, D, bound, counts)
+
+
+@njit(cache=True)
+def _narrow_fill(which, offs, pi, pj, perm, pts, pstart, rad, sph, half, tau, a_out, b_out, fi, fj, vec, at, rsum):
+    """Write the overlapping segment pairs of the listed pairs ``which`` from ``offs`` on (see
+    _pair_hits; segment and fish numbers, not ranks). Serial: few pairs touch."""
+    for q in range(which.shape[0]):
+        i, j = _ordered(which[q], pi, pj, perm)
+        _pair_hits(i, j, perm[i], perm[j], pts, pstart, rad, sph, half, tau, True, offs[q], a_out, b_out, fi, fj, vec,
+                   at, rsum)
 
 
 # --------------------------------------------------------------------------- response
@@ -508,27 +765,46 @@ def _respond(fi, fj, vec, mid, rsum, mass, com, vel_imp, spin_imp, shift, deepes
 class _Packed:
     """What the contact stage keeps of a set of groups between steps (rebuilt when the groups change).
 
-    pstart (F+1,) int64: first backbone point of each fish in the packed points (its segments start
-    at ``pstart[f] − f``); rad (S,) m, each segment's radius; mass (F,) kg; offsets (G+1,): first
-    global fish of each group; everyone (F,): 0..F−1; sph (F, 1 + CHUNKS, 4): the bounding spheres
-    of this step (the fish's, then its chunks'); half (F,) m, each fish's longest half segment; drift (F,) m; the fish-pair list (pi, pj) with the spheres it was
-    built from (c0, R0) and its skin, m.
+    By fish (F): pstart (F+1,) int64, first backbone point of each fish in the packed points (its
+    segments start at ``pstart[f] − f``); rad (S,) m, each segment's radius; mass (F,) kg; everyone
+    (F,), 0..F−1; offsets (G+1,), first global fish of each group; buf (Q, 3), the packed points of several
+    groups; prev (Q, 3) m and pos_prev (F, 3) m, the points and centres when last seen; u (3,) m, this
+    step's common translation; alive0 (F,), the live fish at the last rebuild; rank (F,), each fish's
+    rank then (−1: dead).
+
+    By rank (the live fish of the last rebuild in cell order, so that neighbours in space are
+    neighbours in memory; the first ``nl`` rows are used): perm, the fish of each rank; sph (F,
+    1 + CHUNKS, 4) and half (F,), the bounding spheres (the fish's, then its chunks') and longest half
+    segment, current for the fish of the last check; D (F,) m, each fish's motion since the rebuild;
+    alive_r. The fish-pair list (pi, pj) by rank with each pair's gap bound (P,) m (:func:`_due`) and
+    each rank's pairs (inc_start, inc). skin and tau (the checks' margin, :func:`_pair_hits`), m.
     """
 
     key: tuple
     pstart: np.ndarray
     rad: np.ndarray
     mass: np.ndarray
-    offsets: np.ndarray
     everyone: np.ndarray
+    offsets: np.ndarray
+    buf: np.ndarray
+    prev: np.ndarray
+    pos_prev: np.ndarray
+    u: np.ndarray
+    alive0: np.ndarray
+    rank: np.ndarray
+    perm: np.ndarray
     sph: np.ndarray
     half: np.ndarray
-    drift: np.ndarray
-    c0: np.ndarray
-    R0: np.ndarray
-    pi: np.ndarray
-    pj: np.ndarray
+    D: np.ndarray
+    alive_r: np.ndarray
     skin: float
+    tau: float
+    nl: int = 0
+    pi: np.ndarray = None
+    pj: np.ndarray = None
+    bound: np.ndarray = None
+    inc_start: np.ndarray = None
+    inc: np.ndarray = None
     stale: bool = True
 
 
@@ -545,24 +821,38 @@ class Contact:
         Largest number of searches a step (a shift can make a new overlap with a third fish).
     skin : float, BL of the shortest fish
         Broad phase: a list of the fish pairs whose bounding spheres (centre: the mean backbone point;
-        radius: the farthest backbone point plus the widest half-width) are closer than the skin (a
-        Verlet list), rebuilt once a centre moved plus its radius grew by ``skin/2`` since it was
-        built: no pair can have closed the gap unseen. Each step tests only listed pairs whose spheres
-        now intersect, then the spheres of ``CHUNKS`` chunks of consecutive segments of each, then the
-        capsules of two chunks that meet.
+        radius: the farthest chunk sphere, see :func:`_spheres`) are closer than the skin (a Verlet
+        list), the fish renumbered in cell order. Each fish's motion D since the list was built sums,
+        step by step, the farthest any of its backbone points moved less the school's mean translation
+        of that step; two surfaces close by at most the sum of their fish's D. The list is rebuilt
+        once the two largest D reach the skin: no unlisted pair can have closed its gap. Each listed
+        pair keeps a lower bound of its surface gap from its last check, plus both fish's D then; it
+        is checked again (spheres of the fish, of ``CHUNKS`` chunks of consecutive segments, single
+        segments, capsules) only once the two fish's D reach that sum, so pairs that cannot touch yet
+        are skipped.
+    margin : float, BL of the shortest fish
+        A check descends from a sphere to what it holds where their gap is below the margin (not only
+        where they meet), so its gap bound is near the true gap for close pairs and they are skipped
+        longer; the overlaps found do not depend on it.
     """
 
-    def __init__(self, contact_time: float = 0.05, sweeps: int = 4, rounds: int = 32, skin: float = 0.25):
+    def __init__(self, contact_time: float = 0.05, sweeps: int = 4, rounds: int = 32, skin: float = 0.5,
+                 margin: float = 0.1):
         if not contact_time > 0:
             raise ValueError(f"contact_time must be > 0 s (got {contact_time})")
         if not skin > 0:
             raise ValueError(f"skin must be > 0 BL (got {skin})")
+        if not margin >= 0:
+            raise ValueError(f"margin must be ≥ 0 BL (got {margin})")
         self.contact_time = float(contact_time)
         self.sweeps = int(sweeps)
         self.rounds = max(int(rounds), 1)
         self.skin = float(skin)
+        self.margin = float(margin)
         self._pk: _Packed | None = None
         self.rebuilds = 0  # broad-phase rebuilds so far (the skin's effect, for benchmarks)
+        self.checks = 0  # fish pairs checked so far (the gap bounds' effect, for benchmarks)
+        self.pairs = (np.zeros(0, np.int64), np.zeros(0, np.int64))  # the last step's first search, for tests
 
     # -- packing -------------------------------------------------------------
     def _pack(self, groups) -> _Packed:
@@ -576,60 +866,126 @@ class Contact:
         rad = np.concatenate([(np.asarray(g.length)[:, None] * half_widths(g)[None, :]).reshape(-1) for g in groups]
                              + [np.zeros(0)])
         mass = np.concatenate([fish_mass(g) for g in groups] + [np.zeros(0)])
-        F = npts.size
+        F, Q = npts.size, int(pstart[-1])
         lmin = min((float(np.min(g.length)) for g in groups if g.n), default=0.0)
-        self._pk = _Packed(key, pstart, rad, mass, np.cumsum([0] + [g.n for g in groups]), np.arange(F),
-                           np.zeros((F, 1 + CHUNKS, 4)), np.zeros(F), np.zeros(F), np.zeros((F, 3)), np.zeros(F),
-                           np.zeros(0, np.int64), np.zeros(0, np.int64), self.skin * lmin)
+        i64 = lambda n: np.zeros(n, np.int64)  # noqa: E731
+        self._pk = _Packed(key, pstart, rad, mass, np.arange(F), np.cumsum([0] + [g.n for g in groups]),
+                           np.zeros((Q if len(groups) > 1 else 0, 3)), np.zeros((Q, 3)), np.zeros((F, 3)),
+                           np.zeros(3), np.zeros(F, np.bool_), np.full(F, -1, np.int64), i64(F),
+                           np.zeros((F, 1 + CHUNKS, 4)), np.zeros(F), np.zeros(F), np.zeros(F, np.bool_),
+                           self.skin * lmin, self.margin * lmin)
         return self._pk
 
     @staticmethod
-    def _points(groups) -> np.ndarray:
-        """Backbone points of every fish, (Q, 3) m: a view of one group's backbone, else a packed copy."""
+    def _points(groups, pk: _Packed) -> np.ndarray:
+        """Backbone points of every fish, (Q, 3) m: a view of one group's backbone, else packed into ``pk.buf``."""
         if len(groups) == 1:
             return groups[0].backbone.reshape(-1, 3)
-        return np.concatenate([g.backbone.reshape(-1, 3) for g in groups])
+        return np.concatenate([g.backbone.reshape(-1, 3) for g in groups], out=pk.buf)
 
-    def _broad(self, pk: _Packed, alive: np.ndarray) -> None:
-        """Rebuild the fish-pair list from the current spheres."""
+    @staticmethod
+    def _centres(groups) -> np.ndarray:
+        """Centre of every fish, (F, 3) m."""
+        if len(groups) == 1:
+            return groups[0].position
+        return np.concatenate([g.position for g in groups])
+
+    def _broad(self, pk: _Packed, pts, pos, alive: np.ndarray, carry: bool = False) -> bool:
+        """Renumber the live fish in cell order and rebuild the fish-pair list from their current spheres
+        (left in ``pk.sph``); False if a fish is not finite (nothing rebuilt). ``carry``: the motion is
+        current, and pairs of the old list keep their gap bound (less the motion since) where it is the
+        higher."""
+        old = (pk.rank.copy(), pk.D[:pk.nl].copy(), pk.inc_start, pk.inc, pk.pi, pk.pj, pk.bound) if carry else None
         live = np.flatnonzero(alive)
-        ball = np.ascontiguousarray(pk.sph[:, 0])
-        c = np.ascontiguousarray(ball[live, :3])
-        lo, cell, dims = grid(c, 2.0 * float(ball[live, 3].max()) + pk.skin, per_point=16)
+        nl = live.size
+        sph, half = pk.sph[:nl], pk.half[:nl]
+        _spheres(live, np.arange(nl), pts, pk.pstart, pk.rad, sph, half)  # rows in the order of live
+        if not np.isfinite(sph[:, 0]).all():
+            return False
+        c = np.ascontiguousarray(sph[:, 0, :3])
+        lo, cell, dims = grid(c, 2.0 * float(sph[:, 0, 3].max()) + pk.skin, per_point=16)
         start, order = build_cells(c, lo, cell, dims)
-        order = live[order]  # fish indices in cell order
-        offs = np.zeros(alive.size, np.int64)
-        e = np.zeros(0, np.int64)
-        _sphere_scan(ball, alive, pk.skin, lo, cell, dims, start, order, offs, False, e, e)
+        perm = pk.perm[:nl]
+        perm[:] = live[order]
+        pk.rank[:] = -1
+        pk.rank[perm] = np.arange(nl)
+        sph[:], half[:] = sph[order], half[order]  # rows by rank
+        pk.prev[:] = pts
+        ball = np.ascontiguousarray(pk.sph[:nl, 0])
+        offs = np.zeros(nl, np.int64)
+        e, ev = np.zeros(0, np.int64), np.zeros(0)
+        _sphere_scan(ball, pk.skin, lo, cell, dims, start, offs, False, e, e, ev)
         counts = offs.copy()
         offs[0] = 0
         np.cumsum(counts[:-1], out=offs[1:])
         total = int(counts.sum())
-        pk.pi, pk.pj = np.empty(total, np.int64), np.empty(total, np.int64)
-        _sphere_scan(ball, alive, pk.skin, lo, cell, dims, start, order, offs, True, pk.pi, pk.pj)
-        pk.c0[:] = ball[:, :3]
-        pk.R0[:] = ball[:, 3]
+        pk.pi, pk.pj, pk.bound = np.empty(total, np.int64), np.empty(total, np.int64), np.empty(total)
+        _sphere_scan(ball, pk.skin, lo, cell, dims, start, offs, True, pk.pi, pk.pj, pk.bound)
+        if old is not None:
+            _carry(pk.pi, pk.pj, perm, *old, pk.bound)
+        pk.inc_start, pk.inc = _incidence(pk.pi, pk.pj, nl)
+        pk.nl = nl
+        pk.pos_prev[:] = pos
+        pk.alive0[:] = alive
+        pk.D[:] = 0.0
+        pk.u[:] = 0.0
         pk.stale = False
         self.rebuilds += 1
+        return True
 
-    @staticmethod
-    def _narrow(pk: _Packed, pts, alive, active):
-        """Overlapping segment pairs of listed fish pairs (``active`` (F,) bool or empty: all):
-        segment indices a, b, fish fi < fj, gap vector and point (P, 3), radii sums (P,)."""
-        counts = np.empty(pk.pi.size, np.int64)
-        _narrow_count(pk.pi, pk.pj, alive, active, pts, pk.pstart, pk.rad, pk.sph, pk.half, counts)
-        which = np.flatnonzero(counts)
-        n = counts[which]
+    def _narrow(self, pk: _Packed, pts, alive, active, fresh: bool):
+        """Overlapping segment pairs of the listed fish pairs that are due (``active`` (F,) bool or None:
+        only pairs with an active fish), each check renewing the pair's gap bound; ``fresh``: every
+        fish's spheres are current. Returns segment indices a, b, fish fi < fj, gap vector and point
+        (P, 3), radii sums (P,)."""
+        nl = pk.nl
+        alive_r = np.take(alive, pk.perm[:nl], out=pk.alive_r[:nl])
+        D = pk.D[:nl]
+        if active is None:
+            due = np.empty(pk.pi.size, np.bool_)
+            _due(pk.pi, pk.pj, alive_r, D, pk.bound, due)
+            sel = np.flatnonzero(due)
+        else:
+            ranks = np.sort(pk.rank[np.flatnonzero(active)])
+            act = np.zeros(nl, np.bool_)
+            act[ranks] = True
+            sel = _due_of(ranks, pk.inc_start, pk.inc, pk.pi, pk.pj, alive_r, act, D, pk.bound)
+        self.checks += sel.size
+        if not fresh and sel.size:
+            mark = np.zeros(nl, np.bool_)
+            mark[pk.pi[sel]] = True
+            mark[pk.pj[sel]] = True
+            ranks = np.flatnonzero(mark)
+            _spheres(pk.perm[ranks], ranks, pts, pk.pstart, pk.rad, pk.sph, pk.half)
+        counts = np.empty(sel.size, np.int64)
+        perm = pk.perm[:nl]
+        _narrow_count(sel, pk.pi, pk.pj, perm, pts, pk.pstart, pk.rad, pk.sph, pk.half, pk.tau, D, pk.bound, counts)
+        hit = np.flatnonzero(counts)
+        which, n = sel[hit], counts[hit]
         offs = np.zeros(which.size, np.int64)
         np.cumsum(n[:-1], out=offs[1:])
         total = int(n.sum())
         a, b, fi, fj = (np.empty(total, np.int64) for _ in range(4))
         vec, at, rsum = np.empty((total, 3)), np.empty((total, 3)), np.empty(total)
         if total:
-            _narrow_fill(which, offs, pk.pi, pk.pj, pts, pk.pstart, pk.rad, pk.sph, pk.half, a, b, fi, fj, vec, at,
-                         rsum)
+            _narrow_fill(which, offs, pk.pi, pk.pj, perm, pts, pk.pstart, pk.rad, pk.sph, pk.half, pk.tau, a, b, fi, fj,
+                         vec, at, rsum)
         o = np.lexsort((b, a))  # the response then does not depend on how the pairs were found
-        return fi[o], fj[o], vec[o], at[o], rsum[o]
+        return a[o], b[o], fi[o], fj[o], vec[o], at[o], rsum[o]
+
+    def _moved(self, pk: _Packed, groups, fish, alive) -> tuple[bool, bool]:
+        """Add the motion of the fish ``fish`` since last seen, and rebuild once the two largest
+        motions since the last rebuild reach the skin (an unlisted pair might then touch). Returns
+        (finite, rebuilt)."""
+        pts = self._points(groups, pk)
+        nl = pk.nl
+        _motion(fish, pts, pk.pstart, pk.rank, pk.prev, pk.u, pk.D)
+        top = _top2(pk.D[:nl], np.take(alive, pk.perm[:nl], out=pk.alive_r[:nl]))
+        if not np.isfinite(top):
+            return False, False
+        if top + SLACK >= pk.skin:
+            return self._broad(pk, pts, self._centres(groups), alive, carry=True), True
+        return True, False
 
     # -- the stage -------------------------------------------------------------
     def resolve(self, groups, dt: float) -> int:
@@ -644,24 +1000,34 @@ class Contact:
         """
         groups = list(groups)
         alive = np.concatenate([np.asarray(g.alive, bool) for g in groups] + [np.zeros(0, bool)])
+        e = np.zeros(0, np.int64)
+        self.pairs = (e, e)
         if np.count_nonzero(alive) < 2:
             return 0
         pk = self._pack(groups)
-        found, active, which = 0, np.zeros(0, np.bool_), pk.everyone
+        if pk.stale or (alive & ~pk.alive0).any():  # new groups, or a fish came alive: unlisted
+            if not self._broad(pk, self._points(groups, pk), self._centres(groups), alive):
+                return 0  # a non-finite fish: the check that follows names it
+            fresh = True
+        else:
+            _mean_shift(self._centres(groups), pk.pos_prev, alive, pk.u)
+            ok, fresh = self._moved(pk, groups, pk.everyone, alive)
+            if not ok:
+                return 0
+        found, active = 0, None
         for k in range(self.rounds):
-            pts = self._points(groups)
-            _spheres(which, pts, pk.pstart, pk.rad, pk.sph, pk.half, pk.c0, pk.R0, pk.drift)
-            if not np.isfinite(pk.sph[which, 0]).all():
-                return found  # a non-finite fish: the check that follows names it
-            if pk.stale or 2.0 * float(pk.drift[alive].max()) > pk.skin:
-                self._broad(pk, alive)
-            fi, fj, vec, at, rsum = self._narrow(pk, pts, alive, active)
+            a, b, fi, fj, vec, at, rsum = self._narrow(pk, self._points(groups, pk), alive, active, fresh)
             if fi.size == 0:
                 break
-            found = found or int(fi.size)
+            if k == 0:
+                found, self.pairs = int(fi.size), (a, b)
             which = self._respond(groups, pk, fi, fj, vec, at, rsum, impulses=k == 0)
             active = np.zeros(alive.size, np.bool_)
             active[which] = True
+            pk.u[:] = 0.0  # only the fish just shifted moved: no common translation
+            ok, fresh = self._moved(pk, groups, which, alive)
+            if not ok:
+                break
         return found
 
     def _respond(self, groups, pk: _Packed, fi, fj, vec, at, rsum, impulses: bool) -> np.ndarray:

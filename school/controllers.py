@@ -36,8 +36,8 @@ NCTL = 23
 # species parameter vector
 (P_AMP, P_LAMBDA, P_FMAX, P_FRATE, P_ATIME, P_SLIP, P_SGAIN, P_MAXBIAS, P_TBEND, P_TBT, P_TST, P_TTOL, P_TWAVE,
  P_RBEND, P_RS1, P_RS2, P_RRET, P_RBURST, P_RBT, P_MAXPITCH, P_PRATE, P_RMIN, P_TRECOIL, P_RBAMP, P_SPGAIN, P_AFULL,
- P_ALOW, P_AEXP, P_LREF) = range(29)
-NPAR = 29
+ P_ALOW, P_AEXP, P_LREF, P_RPROF) = range(30)
+NPAR = 30
 
 from .vocabulary import EVENT_NONE, EVENT_RAPID, EVENT_TURN  # noqa: E402  (codes the kernels write)
 
@@ -151,6 +151,7 @@ def species_parameters(body) -> np.ndarray:
             value = getattr(source, name)
             p[i] = np.radians(value) if i in _DEGREES else value
     p[P_RMIN] = body.rapid_start.min_bend / body.rapid_start.bend  # the least bend, a share of the full one
+    p[P_RPROF] = 1.0 if body.rapid_start.profile == "smootherstep" else 0.0
     return p
 
 
@@ -162,6 +163,23 @@ def _smooth(x):
     if x >= 1.0:
         return 1.0
     return x * x * (3.0 - 2.0 * x)
+
+
+@njit(cache=True, inline="always")
+def _smoother(x):
+    """Smootherstep 6x⁵ − 15x⁴ + 10x³ of x, clamped to [0, 1]: zero rate and acceleration at both ends."""
+    if x <= 0.0:
+        return 0.0
+    if x >= 1.0:
+        return 1.0
+    return x * x * x * (x * (6.0 * x - 15.0) + 10.0)
+
+
+@njit(cache=True, inline="always")
+def _ramp_share(x, c2):
+    """Share of a ramp done at x ∈ [0, 1] of its time: smootherstep if ``c2`` (continuous
+    acceleration across ramps, :class:`school.species.RapidStartShape`), else smoothstep."""
+    return _smoother(x) if c2 else _smooth(x)
 
 
 @njit(cache=True, inline="always")
@@ -227,10 +245,11 @@ def _requests(c, req, yaw, turn, escape, strength, p, L):
 
 
 @njit(cache=True, inline="always")
-def _blend(c, dt):
-    """Advance the running ramp of bend and wave shares by dt s; True once it has ended."""
+def _blend(c, dt, c2):
+    """Advance the running ramp of bend and wave shares by dt s (by :func:`_ramp_share`); True
+    once it has ended."""
     c[T] += dt
-    x = _smooth(c[T] / c[T_END])
+    x = _ramp_share(c[T] / c[T_END], c2)
     c[BEND] = c[B0] + (c[B1] - c[B0]) * x
     c[WAVE] = c[W0] + (c[W1] - c[W0]) * x
     return c[T] >= c[T_END]
@@ -387,7 +406,7 @@ def _angles(theta, f, c, mode, amp_scale, L, p, env, denv, s_mid, turn_w, rs_w, 
         rs_share = c[BEND]
         turn_share = 0.0
         if int(c[STAGE]) == RS_BEND:
-            turn_share = c[FADE0] * (1.0 - _smooth(c[T] / c[T_END]))
+            turn_share = c[FADE0] * (1.0 - _ramp_share(c[T] / c[T_END], p[P_RPROF] > 0.0))
     # sin/cos of the wave's argument k·s_i − φ, advanced segment to segment
     # by the angle-addition rule (the midpoints are evenly spaced)
     arg0 = k_wave * s_mid[0] - c[PHASE]
@@ -414,7 +433,7 @@ def control_fish(theta, f, c, L, alive, yaw, q0, q1, amp_scale, pitch, c_mode, c
     kind, value = _requests(c, req, yaw, c_turn, c_escape, c_strength, p, L)
     mode = int(c[MODE])
     if mode != STEADY:
-        done = _blend(c, dt)
+        done = _blend(c, dt, mode == RAPID_START and p[P_RPROF] > 0.0)
         if mode == TURN:
             _turn_stages(c, done, yaw, c_strength, p, L, dt)
         else:

@@ -52,6 +52,9 @@ from numba import njit, prange
 # longer trusted and the guard scales the step's fluid impulses (and counts it).
 # max_dt's pessimistic bound keeps λ·dt ≤ 25, so ordinary runs never reach it.
 CAP_LAMBDA_DT = 100.0
+# Entries of the damping matrix D: its symmetric part's upper triangle by rows (6), then its
+# skew part's entries 12, 13, 23 (3; only Lighthill's trailing-edge term has one).
+NDAMP = 9
 
 
 class BodyConstants(NamedTuple):
@@ -178,9 +181,9 @@ def _fluid_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d):
     x, xd (n+1, 2) body-frame points (m) and their rates (m/s). Returns the
     force (fx, fy) N and moment mz N·m in the world plane, the damping rate
     lam 1/s of the forces, the lateral mass m_lat kg and the inertia kg·m²
-    about the centre of mass. d (6,) is overwritten with the damping matrix
-    D = −∂(f, m)/∂q (the symmetric 3×3's upper triangle by rows; kg/s,
-    kg·m/s, kg·m²/s).
+    about the centre of mass. d (NDAMP,) is overwritten with the damping matrix
+    D = −∂(f, m)/∂q (the symmetric 3×3's upper triangle by rows, then the
+    skew part, zero here; kg/s, kg·m/s, kg·m²/s).
     """
     n = x.shape[0] - 1
     L2 = L * L
@@ -258,7 +261,7 @@ def _fluid_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d):
 @njit(cache=True, inline="always")
 def _fin_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, fx, fy, mz, lam, d):
     """Add the momentum shed by the sharp-edged fins, L = c·ρ·A·|v_n|·v_n (Gates §4), to the
-    force, moment, damping rate and damping matrix d (6,) of :func:`_fluid_forces`; returns
+    force, moment, damping rate and damping matrix d (NDAMP,) of :func:`_fluid_forces`; returns
     them (fx, fy, mz, lam); d is added to in place."""
     L2 = L * L
     for k in range(b.fin_seg.shape[0]):
@@ -303,7 +306,7 @@ def _add_normal_damping(d, k, nx, ny, cn):
 def _trailing_edge(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, fx, fy, mz, lam, d):
     """Add the wake's reaction at the caudal fin's trailing edge (Lighthill 1971, Proc R Soc B
     179:125, large-amplitude elongated-body theory), F = m·w·u·n − ½·m·w²·τ, to the force,
-    moment, damping rate and damping matrix d (6,) of :func:`_fluid_forces`; returns them
+    moment, damping rate and damping matrix d (NDAMP,) of :func:`_fluid_forces`; returns them
     (fx, fy, mz, lam), d added to in place.
 
     τ is the tailward tangent of the last segment, n its normal, u = v·τ and w = v·n the
@@ -311,8 +314,11 @@ def _trailing_edge(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inerti
     length of the trailing edge. The fluid momentum m·w·n leaves the tail into the wake at
     the rate −u; the second term is the trailing edge's pressure. Averaged over a beat it
     is the small-amplitude thrust ½m(⟨h_t²⟩ − U²⟨h_x²⟩), which vanishes only at slip 1.
-    Only the symmetric part of −∂F/∂v, −m·u·n nᵀ, joins the implicit damping; the
-    antisymmetric rest, which does no work, stays explicit.
+    The whole of −∂F/∂v joins the implicit damping: its symmetric part −m·u·n nᵀ (held
+    ≥ 0, a damping while the water passes the tail backwards) and its skew part
+    m·w·(τ nᵀ − n τᵀ). The skew part does no work, but explicit it is a rotation of rate
+    m·w/M that explicit Euler amplifies: during a C-start it made the peak acceleration
+    at dt = 2 ms 27 % above the converged one.
     """
     n = x.shape[0] - 1
     ax, ay = _world_point(x, n - 1, cy, sy)
@@ -333,7 +339,15 @@ def _trailing_edge(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inerti
     mz += bx * gy - by * gx
     k = max(-m * u, 0.0)  # damping along n while the water passes the tail backwards
     lam += k * (1.0 / m_lat + (bx * bx + by * by) / inertia)
-    _add_normal_damping(d, k, nx, ny, bx * ny - by * nx)
+    cn = bx * ny - by * nx
+    _add_normal_damping(d, k, nx, ny, cn)
+    # the skew part m·w·(τ nᵀ − n τᵀ), mapped onto q by (τ, r×τ) and (n, r×n)
+    ct = bx * ty - by * tx
+    mw = m * w
+    d[6] += mw * (tx * ny - nx * ty)
+    d[7] += mw * (tx * cn - nx * ct)
+    d[8] += mw * (ty * cn - ny * ct)
+    lam += abs(mw) * (1.0 / m_lat + (bx * bx + by * by) / inertia)
     return fx, fy, mz, lam
 
 
@@ -349,9 +363,9 @@ def _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, d, ux, uy, om, c
     """
     cap = CAP_LAMBDA_DT / (lam * dt) if lam * dt > CAP_LAMBDA_DT else 1.0
     munk = ux * G[f, 1] - uy * G[f, 0]
-    G[f, 0] += dt * cap * (fx + d[0] * ux + d[1] * uy + d[2] * om)
-    G[f, 1] += dt * cap * (fy + d[1] * ux + d[3] * uy + d[4] * om)
-    K[f] += dt * (cap * (mz + d[2] * ux + d[4] * uy + d[5] * om) - munk)
+    G[f, 0] += dt * cap * (fx + d[0] * ux + (d[1] + d[6]) * uy + (d[2] + d[7]) * om)
+    G[f, 1] += dt * cap * (fy + (d[1] - d[6]) * ux + d[3] * uy + (d[4] + d[8]) * om)
+    K[f] += dt * (cap * (mz + (d[2] - d[7]) * ux + (d[4] - d[8]) * uy + d[5] * om) - munk)
     surge = cy * ux + sy * uy
     sway = -sy * ux + cy * uy
     position[f, 0] += dt * (surge * cp * cy - sway * sy)
@@ -365,22 +379,33 @@ def _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, d, ux, uy, om, c
 def _implicit_momentum(G, K, f, q, d, w):
     """Take the implicit impulse −w·D·q (w = dt·cap, s) of the new velocities q (3,) from the
     momentum G (N, 2), K (N,) of fish f, which then holds the momentum after the step."""
-    G[f, 0] -= w * (d[0] * q[0] + d[1] * q[1] + d[2] * q[2])
-    G[f, 1] -= w * (d[1] * q[0] + d[3] * q[1] + d[4] * q[2])
-    K[f] -= w * (d[2] * q[0] + d[4] * q[1] + d[5] * q[2])
+    G[f, 0] -= w * (d[0] * q[0] + (d[1] + d[6]) * q[1] + (d[2] + d[7]) * q[2])
+    G[f, 1] -= w * ((d[1] - d[6]) * q[0] + d[3] * q[1] + (d[4] + d[8]) * q[2])
+    K[f] -= w * ((d[2] - d[7]) * q[0] + (d[4] - d[8]) * q[1] + d[5] * q[2])
 
 
 @njit(cache=True, inline="always")
-def _solve3(a11, a12, a13, a22, a23, a33, r1, r2, r3):
-    """Solve the symmetric 3×3 system A·q = r by Cramer's rule."""
-    c11 = a22 * a33 - a23 * a23
-    c12 = a13 * a23 - a12 * a33
-    c13 = a12 * a23 - a13 * a22
-    det = a11 * c11 + a12 * c12 + a13 * c13
-    c22 = a11 * a33 - a13 * a13
-    c23 = a12 * a13 - a11 * a23
-    c33 = a11 * a22 - a12 * a12
-    return ((c11 * r1 + c12 * r2 + c13 * r3) / det, (c12 * r1 + c22 * r2 + c23 * r3) / det,
+def _solve3(a11, a12, a13, a22, a23, a33, s12, s13, s23, r1, r2, r3):
+    """Solve the 3×3 system A·q = r by Cramer's rule, A = S + K with S symmetric (upper triangle
+    a..) and K skew (k12 = s12, k13 = s13, k23 = s23, k_ji = −k_ij). With K = 0 the arithmetic is
+    that of the symmetric solve (every skew term adds an exact 0)."""
+    b12 = a12 + s12
+    b21 = a12 - s12
+    b13 = a13 + s13
+    b31 = a13 - s13
+    b23 = a23 + s23
+    b32 = a23 - s23
+    c11 = a22 * a33 - b23 * b32
+    c12 = b23 * b31 - b21 * a33
+    c13 = b21 * b32 - a22 * b31
+    det = a11 * c11 + b12 * c12 + b13 * c13
+    c21 = b13 * b32 - b12 * a33
+    c22 = a11 * a33 - b13 * b31
+    c23 = b12 * b31 - a11 * b32
+    c31 = b12 * b23 - b13 * a22
+    c32 = b13 * b21 - a11 * b23
+    c33 = a11 * a22 - b12 * b21
+    return ((c11 * r1 + c21 * r2 + c31 * r3) / det, (c12 * r1 + c22 * r2 + c32 * r3) / det,
             (c13 * r1 + c23 * r2 + c33 * r3) / det)
 
 
@@ -392,7 +417,7 @@ def _velocity_solve(x_old, x_new, xd, g0, g1, k, L, cy, sy, cp, sp, position, ba
     overwritten with their rate (m/s) and x_old with x_new. g0, g1 kg·m/s and
     k kg·m²/s: the momentum G, K after the explicit impulses. cy, sy, cp, sp:
     cosine and sine of the new yaw and pitch; position (3,) m the new position.
-    d (6,): the fluid damping matrix D; w = dt·cap (s) its weight. The same
+    d (NDAMP,): the fluid damping matrix D; w = dt·cap (s) its weight. The same
     pass writes the world backbone (n+1, 3) m at t+dt, which needs the pose only.
     """
     n = x_old.shape[0] - 1
@@ -439,7 +464,7 @@ def _velocity_solve(x_old, x_new, xd, g0, g1, k, L, cy, sy, cp, sp, position, ba
         r2 -= a * ny * sn
         r3 -= a * cr * sn  # the body's own shape spin is zero in this frame (see above)
     return _solve3(a11 + mt + w * d[0], a12 + w * d[1], a13 + w * d[2], a22 + mt + w * d[3], a23 + w * d[4],
-                   a33 + w * d[5], r1, r2, r3)
+                   a33 + w * d[5], w * d[6], w * d[7], w * d[8], r1, r2, r3)
 
 
 @njit(cache=True, inline="always")
@@ -478,7 +503,7 @@ def _world_outputs(q, velocity, heading, cy, sy, cp, sp):
 @njit(cache=True)
 def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, velocity, heading, backbone, capped, d,
                  b, rho_w, dt):
-    """Fish ``f``'s step of :func:`advance` (also the CUDA kernel's, :mod:`school.cuda`); ``d`` (6,) is its
+    """Fish ``f``'s step of :func:`advance` (also the CUDA kernel's, :mod:`school.cuda`); ``d`` (NDAMP,) is its
     damping scratch."""
     n = x_old.shape[1] - 1
     L = length[f]
@@ -529,7 +554,7 @@ def advance(s, b, rho_w, dt):
     heading = s.heading
     backbone = s.backbone
     capped = s.capped
-    damping = np.empty((x_old.shape[0], 6))  # D of each fish, scratch of the step
+    damping = np.empty((x_old.shape[0], NDAMP))  # D of each fish, scratch of the step
     for f in prange(x_old.shape[0]):
         advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, velocity, heading, backbone, capped,
                      damping[f], b, rho_w, dt)

@@ -148,6 +148,15 @@ class RapidStartShape(Strict):
     the tail pushes against the water (the asymmetry is what turns the fish);
     then the tail beats at the burst frequency. The bend grows with the
     escape angle, from ``min_bend`` for a small one to ``bend`` for 180°.
+
+    ``profile``: each stage's bend moves by a smoothstep (the default) or a
+    smootherstep. A smoothstep's acceleration jumps at both ends (±6/T²), so
+    the shape's acceleration, and with the added mass the body's, jumps where
+    stage 1 meets stage 2; its peak is then a cusp that no step resolves (the
+    peak acceleration of a 90° escape rose 57 → 86 m/s² from dt = 2 to
+    0.125 ms). A smootherstep (minimum jerk) makes that acceleration
+    continuous, and the peak converges (issue 15 §1). Its peak bend rate is
+    1.875 times the mean, against 1.5.
     """
 
     shape: Literal["C", "L"] = "C"
@@ -160,6 +169,9 @@ class RapidStartShape(Strict):
     burst_frequency: float = Field(14.0, gt=0.0, le=40.0, description="Hz, tail beat right after the start")
     burst_amplitude: float = Field(1.6, ge=0.5, le=4.0, description="tail amplitude of the burst, times the gait's")
     burst_time: float = Field(0.5, ge=0.0, le=10.0, description="s, decay of the burst toward the cruise command")
+    profile: Literal["smoothstep", "smootherstep"] = Field(
+        "smoothstep", description="ramp of the stages' bends: smootherstep has zero rate and acceleration at "
+                                  "both ends, so the shape's acceleration is continuous from stage to stage")
 
     @model_validator(mode="after")
     def _bends(self) -> "RapidStartShape":
@@ -171,7 +183,7 @@ class RapidStartShape(Strict):
 # Boundary-layer thinning factor on the turbulent plate's C_f for the Lighthill body, calibrated by
 # scripts/calibrate.py on its one declared case (carangiform, L = 0.3 m, 5 Hz, terminal speed to
 # Bainbridge 1958's 2.75 BL/s); rerun it after a change. Not yet the default (docs/physics.md).
-FRICTION_CALIBRATED = 2.723
+FRICTION_CALIBRATED = 2.508
 
 
 class Hydro(Strict):
@@ -262,3 +274,26 @@ class Body(Strict):
     @property
     def wavelength(self) -> float:
         return self.gait.wavelength if self.gait.wavelength is not None else GAIT_DEFAULTS[self.propulsion][1]
+
+
+def lighthill_body(length: float = 0.3, propulsion: Propulsion = "carangiform",
+                   friction: float = FRICTION_CALIBRATED, gait: dict | None = None, hydro: dict | None = None,
+                   rapid_start: dict | None = None) -> Body:
+    """The Lighthill body of docs/physics.md (opt-in, issue 15) at ``length`` m.
+
+    The caudal fin sheds by Lighthill's (1971) large-amplitude trailing-edge
+    term, skin friction is the turbulent plate's times the thinning factor
+    ``friction`` (scripts/calibrate.py fits it), the carangiform envelope
+    prescribes no snout motion, the tail half-amplitude is 0.055 L at 5 Hz and
+    0.3 m (Jayne & Lauder 1995, JEB 198:585) with the amplitude laws of
+    :class:`Gait` on, and the rapid-start bends ramp by a smootherstep.
+    ``gait``, ``hydro`` and ``rapid_start`` override fields; another
+    ``propulsion`` keeps its own default amplitude.
+    """
+    g = dict(amplitude=0.055, low_amplitude=0.55, amplitude_exponent=-0.26, head_free=True) | (gait or {})
+    if propulsion != "carangiform" and "amplitude" not in (gait or {}):
+        g.pop("amplitude")
+    h = dict(friction_law="turbulent", friction_factor=friction, caudal="lighthill") | (hydro or {})
+    r = dict(profile="smootherstep") | (rapid_start or {})
+    return Body(length=length, propulsion=propulsion, gait=Gait(**g), hydro=Hydro(**h),
+                rapid_start=RapidStartShape(**r))

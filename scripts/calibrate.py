@@ -13,7 +13,9 @@ constant: m = ¼πρ·span²), skin friction from the turbulent flat plate times
 a boundary-layer thinning factor, a carangiform envelope with no prescribed
 snout motion, and a tail half-amplitude of 0.055 L (Jayne & Lauder 1995, JEB
 198:585: 0.053–0.066 L) full from 5 Hz and at 0.3 m, growing with frequency
-and with size (school.species.Gait). One case fixes one constant: the
+and with size (school.species.Gait); its rapid-start bends ramp by a
+smootherstep (school.species.RapidStartShape.profile), which the steady case
+does not use. One case fixes one constant: the
 thinning factor (``hydro.friction_factor``), found by a secant search in log
 space. It is a check as well as a fit: Webb, Kostecki & Stevens 1984 (JEB
 109:77) measure a swimming trout's drag power at 2–3 times the turbulent
@@ -27,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from school import measure
-from school.species import FRICTION_CALIBRATED, Body, Gait, Hydro
+from school.species import FRICTION_CALIBRATED, Body, lighthill_body
 
 LENGTH = 0.3        # m
 FREQUENCY = 5.0     # Hz
@@ -36,14 +38,9 @@ TARGET = 0.25 * (3.0 * FREQUENCY - 4.0)  # BL/s (U/L of Bainbridge 1958): 2.75
 WEBB_1984 = (2.0, 3.0)  # drag power of swimming trout over the turbulent plate's
 
 
-def case_body(length: float = LENGTH, friction: float = FRICTION_CALIBRATED, gait: dict = {},
-              hydro: dict = {}, propulsion: str = "carangiform") -> Body:
-    """The Lighthill body at ``length`` m (module docstring); ``gait`` and ``hydro`` override fields."""
-    g = dict(amplitude=0.055, low_amplitude=0.55, amplitude_exponent=-0.26, head_free=True) | gait
-    if propulsion != "carangiform":
-        g.pop("amplitude")  # the mode's own default
-    h = dict(friction_law="turbulent", friction_factor=friction, caudal="lighthill") | hydro
-    return Body(length=length, propulsion=propulsion, gait=Gait(**g), hydro=Hydro(**h))
+def case_body(length: float = LENGTH, friction: float = FRICTION_CALIBRATED, **fields) -> Body:
+    """The Lighthill body at ``length`` m (:func:`school.species.lighthill_body`, module docstring)."""
+    return lighthill_body(length, friction=friction, **fields)
 
 
 def speed(friction: float) -> float:

@@ -17,10 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from calibrate import case_body  # the Lighthill body whose one constant scripts/calibrate.py fits
-
 from school import measure
-from school.species import Body
+from school.species import Body, lighthill_body  # the Lighthill body; scripts/calibrate.py fits its one constant
 
 FREQS = [2.0, 3.0, 4.0, 5.0, 6.0, 8.0]
 TERMINAL = 20.0  # s from rest: Re-dependent friction settles in seconds (8 s was still 7 % short at 0.3 m)
@@ -121,9 +119,9 @@ def main() -> None:
     rep = Report()
 
     steady(rep, "default", lambda L: Body(length=L))
-    steady(rep, "Lighthill", case_body)
+    steady(rep, "Lighthill", lighthill_body)
     for label, body_of in (("default", lambda L, mode="carangiform": Body(length=L, propulsion=mode)),
-                           ("Lighthill", lambda L, mode="carangiform": case_body(L, propulsion=mode))):
+                           ("Lighthill", lambda L, mode="carangiform": lighthill_body(L, propulsion=mode))):
         manoeuvres(rep, label, body_of)
     outside = [row["figure"] for row in rep.rows if not row["inside"]]
     print(f"{len(rep.rows)} figures, {len(outside)} outside their biology")

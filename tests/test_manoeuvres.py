@@ -8,7 +8,7 @@ import pytest
 from school import measure
 from school.commands import RAPID_START, STEADY, TURN
 from school.simulation import Simulation
-from school.species import Body
+from school.species import Body, RapidStartShape, lighthill_body
 
 FLEX = np.radians(Body().flexibility)
 
@@ -75,6 +75,32 @@ def test_no_impulse_cap_in_any_escape(escapes):
     school.dynamics never acts in a rapid start of 30–180° at dt = 2 ms (it did in
     8–46 steps of each before)."""
     assert {a: r.capped for a, r in escapes.items()} == {a: 0 for a in escapes}
+
+
+@pytest.mark.parametrize("which", ["default", "lighthill"])
+def test_escape_peak_acceleration_agrees_across_steps(which):
+    """Issue 15 §1: the peak acceleration of a 90° C-start (L = 0.3 m, Harper & Blake 1990's figure) at
+    dt = 2 ms is within 10 % of that at dt = 0.5 ms, for the default body with the smootherstep rapid
+    start and for the Lighthill body (whose trailing-edge term's skew damping is implicit). With the
+    smoothstep the ratio is 0.86: the shape's acceleration jumps between stages 1 and 2."""
+    body = (Body(rapid_start=RapidStartShape(profile="smootherstep")) if which == "default"
+            else lighthill_body(0.3))
+    coarse, fine = (measure.rapid_start(np.radians(90), dt=dt, settle=0.3, body=body) for dt in (0.002, 0.0005))
+    assert coarse.peak_acceleration == pytest.approx(fine.peak_acceleration, rel=0.10)
+
+
+def test_smootherstep_ramps_have_continuous_acceleration():
+    """Issue 15 §1: the smootherstep ramp 6x⁵ − 15x⁴ + 10x³ has zero rate and acceleration at both ends,
+    so a stage starts with the acceleration the last one ended with (the smoothstep's jumps by ±6)."""
+    from school.controllers import _ramp_share
+
+    h = 1e-4
+    x = np.array([0.0, h, 2 * h, 1 - 2 * h, 1 - h, 1.0])
+    for c2, accel in ((True, 0.0), (False, 6.0)):
+        y = np.array([_ramp_share(v, c2) for v in x])
+        assert y[0] == 0.0 and y[-1] == 1.0
+        assert abs((y[2] - 2 * y[1] + y[0]) / h**2) == pytest.approx(accel, abs=1e-2)
+        assert abs((y[5] - 2 * y[4] + y[3]) / h**2) == pytest.approx(accel, abs=1e-2)
 
 
 def test_impulse_guard_counts_its_activations():

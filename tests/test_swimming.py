@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from school.measure import steady_swim
-from school.species import Body
+from school.species import Body, lighthill_body
 
 FREQS = [2.0, 3.0, 4.0, 5.0, 6.0]
 
@@ -102,20 +102,10 @@ def test_wave_phase_is_continuous_through_frequency_changes():
 # caudal fin, turbulent-plate friction times the thinning factor that scripts/calibrate.py fits at 0.3 m,
 # 5 Hz, a carangiform envelope with no prescribed snout motion, and the amplitude laws of Gait.
 
-def _lighthill_body(length):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-    from calibrate import case_body
-
-    return case_body(length)
-
-
 @pytest.fixture(scope="module", params=[(0.1, 0.0005), (0.5, 0.002), (1.0, 0.002)], ids=["L0.1", "L0.5", "L1"])
 def lighthill(request):
     length, dt = request.param
-    return length, steady_swim(FREQS, length=length, dt=dt, duration=20.0, body=_lighthill_body(length))
+    return length, steady_swim(FREQS, length=length, dt=dt, duration=20.0, body=lighthill_body(length))
 
 
 def test_lighthill_body_follows_bainbridge_shape(lighthill):
@@ -133,6 +123,15 @@ def test_lighthill_body_keeps_the_flexibility_limit(lighthill):
     """Issue 2: no recorded shape breaks the flexibility limit (30° default)."""
     _, r = lighthill
     assert r.max_joint <= np.radians(Body().flexibility) + 1e-12
+
+
+def test_lighthill_body_speed_is_converged_in_the_step():
+    """Issue 15 §1 (Bainbridge 1958's 2.75 BL/s case, here at 0.5 m): the terminal speed at 5 Hz at
+    dt = 2 ms is within 1 % of that at 0.5 ms. With the trailing-edge term's skew damping explicit it
+    was 3 % fast at 0.3 m, an error of the step that the calibration had absorbed."""
+    coarse, fine = (steady_swim([5.0], length=0.5, dt=dt, duration=10.0, body=lighthill_body(0.5)).speed[0]
+                    for dt in (0.002, 0.0005))
+    assert coarse == pytest.approx(fine, rel=0.01)
 
 
 def test_turbulent_plate_friction():

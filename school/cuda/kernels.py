@@ -25,10 +25,9 @@ from numba import cuda, float64
 from .. import controllers as ctl
 from . import overloads  # noqa: F401  (scalar functions the helpers call, for the CUDA target)
 from ..body import _shape_one
-from ..dynamics import advance_fish
+from ..dynamics import NDAMP, advance_fish
 
 THREADS_PER_BLOCK = 128  # 4 warps: the dynamics thread holds ~100 live doubles, so registers, not threads, bound occupancy
-NDAMP = 6  # entries of the damping matrix (school.dynamics._fluid_forces)
 
 
 def launch(kernel, n: int, *args, simulator: bool = False) -> None:

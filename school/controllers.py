@@ -36,8 +36,8 @@ NCTL = 23
 # species parameter vector
 (P_AMP, P_LAMBDA, P_FMAX, P_FRATE, P_ATIME, P_SLIP, P_SGAIN, P_MAXBIAS, P_TBEND, P_TBT, P_TST, P_TTOL, P_TWAVE,
  P_RBEND, P_RS1, P_RS2, P_RRET, P_RBURST, P_RBT, P_MAXPITCH, P_PRATE, P_RMIN, P_TRECOIL, P_RBAMP, P_SPGAIN, P_AFULL,
- P_ALOW, P_AEXP, P_LREF, P_RPROF) = range(30)
-NPAR = 30
+ P_ALOW, P_AEXP, P_LREF, P_RPROF, P_RL0) = range(31)
+NPAR = 31
 
 from .vocabulary import EVENT_NONE, EVENT_RAPID, EVENT_TURN  # noqa: E402  (codes the kernels write)
 
@@ -135,7 +135,8 @@ _PARAMETER_SOURCES = {
              (P_LREF, "reference_length")),
     "turn": ((P_TBEND, "bend"), (P_TBT, "bend_time"), (P_TST, "straighten_time"), (P_TTOL, "tolerance"),
              (P_TWAVE, "wave"), (P_TRECOIL, "recoil")),
-    "rapid_start": ((P_RBEND, "bend"), (P_RS1, "stage1_time"), (P_RS2, "stage2_time"), (P_RRET, "return_stroke"),
+    "rapid_start": ((P_RBEND, "bend"), (P_RS1, "stage1_time"), (P_RS2, "stage2_time"), (P_RL0, "time_offset"),
+                    (P_RRET, "return_stroke"),
                     (P_RBURST, "burst_frequency"), (P_RBT, "burst_time"), (P_RBAMP, "burst_amplitude")),
     "climb": ((P_MAXPITCH, "max_pitch"), (P_PRATE, "pitch_rate")),
 }
@@ -230,7 +231,7 @@ def _requests(c, req, yaw, turn, escape, strength, p, L):
         c[TARGET] = escape
         c[SIDE] = side
         c[STROKES] = 0.0
-        _ramp(c, p[P_RS1] * L, side * mag, 0.0)
+        _ramp(c, p[P_RS1] * (L + p[P_RL0]), side * mag, 0.0)
         return EVENT_RAPID, escape
     if req == TURN and mode == STEADY:
         c[MODE] = TURN
@@ -306,13 +307,13 @@ def _rapid_start_stages(c, done, yaw, p, L):
     if stage == RS_BEND:
         c[STAGE] = RS_RETURN
         c[FADE0] = 0.0
-        _ramp(c, p[P_RS2] * L, -c[BEND] * p[P_RRET], RS_RETURN_WAVE)
+        _ramp(c, p[P_RS2] * (L + p[P_RL0]), -c[BEND] * p[P_RRET], RS_RETURN_WAVE)
     elif stage == RS_RETURN:
         c[STAGE] = RS_RECOVER
         c[BURST] = RS_BURST
         c[FREQ] = p[P_RBURST]
         c[AMP] = RS_AMP
-        _ramp(c, p[P_RS1] * L, RS_RECOVER_BEND, RS_RECOVER_WAVE)
+        _ramp(c, p[P_RS1] * (L + p[P_RL0]), RS_RECOVER_BEND, RS_RECOVER_WAVE)
     elif stage == RS_RECOVER:
         err = _wrap(c[TARGET] - yaw)
         if abs(err) > p[P_TTOL]:

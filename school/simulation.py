@@ -57,8 +57,9 @@ def max_dt(body: Body, length: float | None = None, water_density: float = 1000.
     Ma = water_density * t.added.sum() * L**3
     # fastest lateral speed of the tail: wave at f_max, or the rapid-start bend
     v_wave = 2 * np.pi * body.gait.max_frequency * body.tail_amplitude(L) * L * 1.5
-    # half the bend swings the tail half a body length; the smoothstep peaks at 1.5× its mean rate
-    v_bend = 1.5 * 0.5 * np.radians(body.rapid_start.bend) * 0.5 * L / (body.rapid_start.stage1_time * L)
+    # half the bend swings the tail half a body length; the ramp peaks at peak_rate× its mean rate
+    t_start = body.rapid_start.stage_times(L)[0]
+    v_bend = body.rapid_start.peak_rate * 0.5 * np.radians(body.rapid_start.bend) * 0.5 * L / t_start
     v = max(v_wave, v_bend, 10.0 * L)
     h = body.hydro
     fin_area = sum(a for a, on in zip(t.fin_area, t.fin_planar) if on) * L**2
@@ -69,7 +70,7 @@ def max_dt(body: Body, length: float | None = None, water_density: float = 1000.
     lam = max(lam_lin, lam_yaw)
     dt_fluid = FLUID_MARGIN / lam if lam > 0 else np.inf
     dt_beat = 1.0 / (10.0 * body.gait.max_frequency)
-    dt_start = body.rapid_start.stage1_time * L / 3.0
+    dt_start = t_start / 3.0
     return float(min(dt_fluid, dt_beat, dt_start))
 
 

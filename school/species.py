@@ -157,14 +157,34 @@ class RapidStartShape(Strict):
     0.125 ms). A smootherstep (minimum jerk) makes that acceleration
     continuous, and the peak converges (issue 15 §1). Its peak bend rate is
     1.875 times the mean, against 1.5.
+
+    Stage k lasts ``stagek_time``·(L + ``time_offset``) s (L in m). Webb 1978
+    (JEB 74:211, seven species) found the stage durations a linear function
+    of length and the acceleration rates not a function of size; Domenici &
+    Blake 1993 (Can J Zool 71:2319) likewise found the maximum acceleration
+    size-independent. With geometrically similar bends the acceleration
+    goes as L/T², so durations proportional to L (the default offset 0) make
+    it fall as 1/L; an offset L₀ makes it L/(L + L₀)², flat about L = L₀.
     """
+
+    def stage_times(self, length: float) -> tuple[float, float]:
+        """Durations (s) of stages 1 and 2 of a fish of ``length`` m."""
+        scale = length + self.time_offset
+        return self.stage1_time * scale, self.stage2_time * scale
+
+    @property
+    def peak_rate(self) -> float:
+        """Peak rate of a stage's ramp over its mean rate (smoothstep 1.5, smootherstep 1.875)."""
+        return 1.875 if self.profile == "smootherstep" else 1.5
 
     shape: Literal["C", "L"] = "C"
     bend: float = Field(220.0, gt=0.0, le=720.0, description="deg, head-to-tail bend for a 180° escape")
     min_bend: float = Field(120.0, ge=0.0, le=720.0, description="deg, head-to-tail bend for a 0° escape")
     weights: Optional[list[float]] = Field(None, description="per-joint share of the bend, head first")
-    stage1_time: float = Field(0.1, gt=0.0, le=5.0, description="s per m of body length")
-    stage2_time: float = Field(0.2, gt=0.0, le=5.0, description="s per m of body length")
+    stage1_time: float = Field(0.1, gt=0.0, le=5.0, description="s per m of body length (+ time_offset)")
+    stage2_time: float = Field(0.2, gt=0.0, le=5.0, description="s per m of body length (+ time_offset)")
+    time_offset: float = Field(0.0, ge=0.0, le=10.0,
+                               description="m, stage k lasts stagek_time·(L + time_offset): linear in L")
     return_stroke: float = Field(0.4, ge=0.0, le=1.0, description="stage-2 overshoot to the other side, share of bend")
     burst_frequency: float = Field(14.0, gt=0.0, le=40.0, description="Hz, tail beat right after the start")
     burst_amplitude: float = Field(1.6, ge=0.5, le=4.0, description="tail amplitude of the burst, times the gait's")
@@ -286,7 +306,9 @@ def lighthill_body(length: float = 0.3, propulsion: Propulsion = "carangiform",
     ``friction`` (scripts/calibrate.py fits it), the carangiform envelope
     prescribes no snout motion, the tail half-amplitude is 0.055 L at 5 Hz and
     0.3 m (Jayne & Lauder 1995, JEB 198:585) with the amplitude laws of
-    :class:`Gait` on, and the rapid-start bends ramp by a smootherstep.
+    :class:`Gait` on, and the rapid-start bends ramp by a smootherstep over
+    stages linear in length (:class:`RapidStartShape`: 37.5 and 75 ms at
+    0.3 m, 25 and 50 ms at 0.1 m).
     ``gait``, ``hydro`` and ``rapid_start`` override fields; another
     ``propulsion`` keeps its own default amplitude.
     """
@@ -294,6 +316,8 @@ def lighthill_body(length: float = 0.3, propulsion: Propulsion = "carangiform",
     if propulsion != "carangiform" and "amplitude" not in (gait or {}):
         g.pop("amplitude")
     h = dict(friction_law="turbulent", friction_factor=friction, caudal="lighthill") | (hydro or {})
-    r = dict(profile="smootherstep") | (rapid_start or {})
+    # Stage durations linear in L about the reference fish (Webb 1978), and at 0.3 m 1.25 times the
+    # default's, so the smootherstep's peak bend rate (1.875× the mean) is the smoothstep's (1.5×).
+    r = dict(profile="smootherstep", time_offset=0.3, stage1_time=0.0625, stage2_time=0.125) | (rapid_start or {})
     return Body(length=length, propulsion=propulsion, gait=Gait(**g), hydro=Hydro(**h),
                 rapid_start=RapidStartShape(**r))

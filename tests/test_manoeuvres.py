@@ -89,6 +89,43 @@ def test_escape_peak_acceleration_agrees_across_steps(which):
     assert coarse.peak_acceleration == pytest.approx(fine.peak_acceleration, rel=0.10)
 
 
+@pytest.fixture(scope="module")
+def lighthill_escapes():
+    """90° and 180° escapes of the Lighthill body at 0.1 and 0.5 m (dt = 1 ms), keyed (L, angle)."""
+    return {(L, a): measure.rapid_start(np.radians(a), length=L, dt=0.001, body=lighthill_body(L))
+            for L in (0.1, 0.5) for a in (90, 180)}
+
+
+def test_lighthill_escape_acceleration_and_speed(lighthill_escapes):
+    """Harper & Blake 1990 (JEB 150:321: peak accelerations of trout and pike up to 244.9 m/s², from 22.7
+    in Webb 1978) and Domenici et al. 2004 (7–21 BL/s): the Lighthill body's 90° and 180° escapes at 0.1
+    and 0.5 m peak at 23–245 m/s² and swim 7–21 BL/s 0.2 s after the command, without the impulse guard."""
+    for (L, a), r in lighthill_escapes.items():
+        assert 23.0 <= r.peak_acceleration <= 245.0, (L, a, r.peak_acceleration)
+        assert 7.0 <= r.speed_at / L <= 21.0, (L, a, r.speed_at / L)
+        assert r.capped == 0 and r.max_joint <= FLEX + 1e-12
+
+
+def test_lighthill_escape_acceleration_does_not_fall_as_one_over_length(lighthill_escapes):
+    """Webb 1978 (JEB 74:211: stage durations a linear function of length, acceleration rates not a
+    function of size): with the stages linear in L about 0.3 m, the 90° escape's peak acceleration at
+    0.1 m is within a factor 2 of that at 0.5 m (with durations ∝ L it was 3.8 times)."""
+    ratio = lighthill_escapes[(0.1, 90)].peak_acceleration / lighthill_escapes[(0.5, 90)].peak_acceleration
+    assert 0.5 <= ratio <= 2.0, ratio
+
+
+def test_stage_durations_are_linear_in_length():
+    """Webb 1978 (JEB 74:211: the durations of the kinematic stages are a linear function of length):
+    stages 1 + 2 last stage_time·(L + time_offset); measured from the controller's stages, a 0.15 m
+    Lighthill body (offset 0.3 m) takes (0.15 + 0.3)/(0.3 + 0.3) = 0.75 of a 0.3 m one's time."""
+    body = lighthill_body(0.3)
+    t1, t2 = body.rapid_start.stage_times(0.15)
+    assert (t1, t2) == pytest.approx((0.0625 * 0.45, 0.125 * 0.45))
+    big = measure.rapid_start(np.radians(90), dt=0.0005, settle=0.5, body=body).stage_time
+    small = measure.rapid_start(np.radians(90), length=0.15, dt=0.0005, settle=0.5, body=lighthill_body(0.15))
+    assert small.stage_time / big == pytest.approx(0.75, rel=0.02)
+
+
 def test_smootherstep_ramps_have_continuous_acceleration():
     """Issue 15 §1: the smootherstep ramp 6x⁵ − 15x⁴ + 10x³ has zero rate and acceleration at both ends,
     so a stage starts with the acceleration the last one ended with (the smoothstep's jumps by ±6)."""

@@ -121,7 +121,7 @@ class MotionState(namedtuple("MotionState", "shape shape_new shape_rate momentum
     planar velocities (U_x, U_y m/s, Ω rad/s).  yaw, pitch (N,) rad.
     position, velocity, heading (N, 3).  backbone (N, n+1, 3) m, world, output.
     length (N,) m.  capped (N,) int64: steps in which the guard of
-    :func:`_momentum_and_pose` scaled the fluid impulses (counted up).  Field names are those of :class:`school.simulation.Group`.
+    :func:`advance_fish` scaled the fluid impulses (counted up).  Field names are those of :class:`school.simulation.Group`.
     """
 
     __slots__ = ()
@@ -175,95 +175,30 @@ def _world_point(x, i, cy, sy):
 
 
 @njit(cache=True, inline="always")
-def _fluid_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d):
-    """Drag on the segments of one fish at t, and the masses the step needs.
-
-    x, xd (n+1, 2) body-frame points (m) and their rates (m/s). Returns the
-    force (fx, fy) N and moment mz N·m in the world plane, the damping rate
-    lam 1/s of the forces, the lateral mass m_lat kg and the inertia kg·m²
-    about the centre of mass. d (NDAMP,) is overwritten with the damping matrix
-    D = −∂(f, m)/∂q (the symmetric 3×3's upper triangle by rows, then the
-    skew part, zero here; kg/s, kg·m/s, kg·m²/s).
-    """
-    n = x.shape[0] - 1
-    L2 = L * L
-    L3 = L2 * L
-    # The damping rate of each force, 2k|v|/m_eff with 1/m_eff = 1/M + r²/I,
-    # is summed in separable parts (l_t, l_n, l_r) so one pass serves.
-    m_body = 0.0
-    m_lat = 0.0
-    inertia = 0.0
-    l_t = 0.0
-    l_n = 0.0
-    l_r = 0.0
-    fx = 0.0
-    fy = 0.0
-    mz = 0.0
-    d[:] = 0.0
-    cf = b.skin_friction
+def _friction_coefficient(b, ux, uy, L):
+    """Skin-friction coefficient C_f of one fish moving at (ux, uy) m/s, of length L m, by its
+    species' friction law (:class:`BodyConstants`)."""
     if b.flat_plate:  # on the body's own Reynolds number, from the rigid speed
-        cf = b.friction * skin_friction(np.sqrt(ux * ux + uy * uy) * L / b.viscosity)
-    elif b.turbulent:
-        cf = b.friction * turbulent_friction(np.sqrt(ux * ux + uy * uy) * L / b.viscosity)
-    # world-plane offset and velocity of control point j, carried to j+1
-    bx, by = _world_point(x, 0, cy, sy)
-    vbx = ux - om * by + cy * xd[0, 0] - sy * xd[0, 1]
-    vby = uy + om * bx + sy * xd[0, 0] + cy * xd[0, 1]
-    for j in range(n):
-        ax = bx
-        ay = by
-        vax = vbx
-        vay = vby
-        bx, by = _world_point(x, j + 1, cy, sy)
-        vbx = ux - om * by + cy * xd[j + 1, 0] - sy * xd[j + 1, 1]
-        vby = uy + om * bx + sy * xd[j + 1, 0] + cy * xd[j + 1, 1]
-        tx = (ax - bx) * inv_ds
-        ty = (ay - by) * inv_ds
-        nx = -ty
-        ny = tx
-        rx = 0.5 * (ax + bx)
-        ry = 0.5 * (ay + by)
-        vx = 0.5 * (vax + vbx)
-        vy = 0.5 * (vay + vby)
-        vt = vx * tx + vy * ty
-        vn = vx * nx + vy * ny
-        kt = 0.5 * rho_w * cf * b.wet[j] * L2 * abs(vt)
-        kn = 0.5 * rho_w * b.cross_flow * b.depth[j] * L2 * abs(vn)
-        ft = -kt * vt
-        fn = -kn * vn
-        sfx = ft * tx + fn * nx
-        sfy = ft * ty + fn * ny
-        fx += sfx
-        fy += sfy
-        mz += rx * sfy - ry * sfx
-        r2 = rx * rx + ry * ry
-        mj = b.density * b.mass[j] * L3
-        aj = rho_w * b.added[j] * L3
-        m_body += mj
-        m_lat += mj + aj
-        inertia += (mj + aj) * r2
-        l_t += kt
-        l_n += kn
-        l_r += (kt + kn) * r2
-        # ∂(k|v|v)/∂v = 2k|v| along t and n; (t, r×t) and (n, r×n) map q onto them
-        ct = rx * ty - ry * tx
-        cn = rx * ny - ry * nx
-        d[0] += 2.0 * (kt * tx * tx + kn * nx * nx)
-        d[1] += 2.0 * (kt * tx * ty + kn * nx * ny)
-        d[2] += 2.0 * (kt * tx * ct + kn * nx * cn)
-        d[3] += 2.0 * (kt * ty * ty + kn * ny * ny)
-        d[4] += 2.0 * (kt * ty * ct + kn * ny * cn)
-        d[5] += 2.0 * (kt * ct * ct + kn * cn * cn)
-    lam = 2.0 * (l_t / m_body + l_n / m_lat + l_r / inertia)
-    return fx, fy, mz, lam, m_lat, inertia
+        return b.friction * skin_friction(np.sqrt(ux * ux + uy * uy) * L / b.viscosity)
+    if b.turbulent:
+        return b.friction * turbulent_friction(np.sqrt(ux * ux + uy * uy) * L / b.viscosity)
+    return b.skin_friction
 
 
 @njit(cache=True, inline="always")
-def _fin_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, fx, fy, mz, lam, d):
-    """Add the momentum shed by the sharp-edged fins, L = c·ρ·A·|v_n|·v_n (Gates §4), to the
-    force, moment, damping rate and damping matrix d (NDAMP,) of :func:`_fluid_forces`; returns
-    them (fx, fy, mz, lam); d is added to in place."""
+def _fin_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d):
+    """The momentum shed by the sharp-edged fins, L = c·ρ·A·|v_n|·v_n (Gates §4), at t.
+
+    x, xd (n+1, 2): body-frame points (m) and rates (m/s) at t. Returns the force (fx, fy) N
+    and moment mz N·m, and the damping rate's parts l_m kg/s and l_i kg·m²/s (the rate is
+    l_m/M_lat + l_i/I); adds the damping to d (NDAMP,) in place.
+    """
     L2 = L * L
+    fx = 0.0
+    fy = 0.0
+    mz = 0.0
+    l_m = 0.0
+    l_i = 0.0
     for k in range(b.fin_seg.shape[0]):
         if not b.fin_on[k]:
             continue
@@ -282,18 +217,20 @@ def _fin_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, 
         vn = vx * nx + vy * ny
         kf = b.fin * rho_w * b.fin_area[k] * L2
         lf = -kf * abs(vn) * vn
-        lam += 2.0 * kf * abs(vn) * (1.0 / m_lat + (rx * rx + ry * ry) / inertia)
+        k2 = 2.0 * kf * abs(vn)
+        l_m += k2
+        l_i += k2 * (rx * rx + ry * ry)
         fx += lf * nx
         fy += lf * ny
         mz += rx * lf * ny - ry * lf * nx
-        _add_normal_damping(d, 2.0 * kf * abs(vn), nx, ny, rx * ny - ry * nx)
-    return fx, fy, mz, lam
+        _add_normal_damping(d, k2, nx, ny, rx * ny - ry * nx)
+    return fx, fy, mz, l_m, l_i
 
 
 @njit(cache=True, inline="always")
 def _add_normal_damping(d, k, nx, ny, cn):
     """Add a damping k (kg/s) along the unit normal (nx, ny) acting at a point of moment arm
-    cn = r×n (m) to the damping matrix d (6,): k·(n, cn)(n, cn)ᵀ, upper triangle by rows."""
+    cn = r×n (m) to the damping matrix d (NDAMP,): k·(n, cn)(n, cn)ᵀ, upper triangle by rows."""
     d[0] += k * nx * nx
     d[1] += k * nx * ny
     d[2] += k * nx * cn
@@ -303,12 +240,11 @@ def _add_normal_damping(d, k, nx, ny, cn):
 
 
 @njit(cache=True, inline="always")
-def _trailing_edge(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, fx, fy, mz, lam, d):
-    """Add the wake's reaction at the caudal fin's trailing edge (Lighthill 1971, Proc R Soc B
-    179:125, large-amplitude elongated-body theory), F = m·w·u·n − ½·m·w²·τ, to the force,
-    moment, damping rate and damping matrix d (NDAMP,) of :func:`_fluid_forces`; returns them
-    (fx, fy, mz, lam), d added to in place.
+def _trailing_edge(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d):
+    """The wake's reaction at the caudal fin's trailing edge (Lighthill 1971, Proc R Soc B
+    179:125, large-amplitude elongated-body theory), F = m·w·u·n − ½·m·w²·τ, at t.
 
+    Returns what :func:`_fin_forces` returns (fx, fy, mz, l_m, l_i) and adds its damping to d.
     τ is the tailward tangent of the last segment, n its normal, u = v·τ and w = v·n the
     tangential and normal velocity of the tail point, m = ρ·¼π·span²·β the added mass per
     length of the trailing edge. The fluid momentum m·w·n leaves the tail into the wake at
@@ -334,11 +270,7 @@ def _trailing_edge(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inerti
     m = b.trailing_edge * rho_w * L * L
     gx = m * (w * u * nx - 0.5 * w * w * tx)
     gy = m * (w * u * ny - 0.5 * w * w * ty)
-    fx += gx
-    fy += gy
-    mz += bx * gy - by * gx
     k = max(-m * u, 0.0)  # damping along n while the water passes the tail backwards
-    lam += k * (1.0 / m_lat + (bx * bx + by * by) / inertia)
     cn = bx * ny - by * nx
     _add_normal_damping(d, k, nx, ny, cn)
     # the skew part m·w·(τ nᵀ − n τᵀ), mapped onto q by (τ, r×τ) and (n, r×n)
@@ -347,48 +279,14 @@ def _trailing_edge(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inerti
     d[6] += mw * (tx * ny - nx * ty)
     d[7] += mw * (tx * cn - nx * ct)
     d[8] += mw * (ty * cn - ny * ct)
-    lam += abs(mw) * (1.0 / m_lat + (bx * bx + by * by) / inertia)
-    return fx, fy, mz, lam
-
-
-@njit(cache=True, inline="always")
-def _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, d, ux, uy, om, cy, sy, cp, sp, dt):
-    """Move the momentum G (N, 2), K (N,) of fish f by the explicit part of the step's impulses,
-    and its position (N, 3) and yaw (N,) by the old velocities; returns the guard's factor (1: none).
-
-    The fluid force is linearised about the old velocities q0, f(q) ≈ f0 − D·(q − q0)
-    (semi-implicit Euler), so the explicit part f0 + D·q0 goes in here and −dt·D·q
-    joins the velocity solve (:func:`_velocity_solve`, :func:`_implicit_momentum`).
-    That damping is stable at any step; the guard only acts past ``CAP_LAMBDA_DT``.
-    """
-    cap = CAP_LAMBDA_DT / (lam * dt) if lam * dt > CAP_LAMBDA_DT else 1.0
-    munk = ux * G[f, 1] - uy * G[f, 0]
-    G[f, 0] += dt * cap * (fx + d[0] * ux + (d[1] + d[6]) * uy + (d[2] + d[7]) * om)
-    G[f, 1] += dt * cap * (fy + (d[1] - d[6]) * ux + d[3] * uy + (d[4] + d[8]) * om)
-    K[f] += dt * (cap * (mz + (d[2] - d[7]) * ux + (d[4] - d[8]) * uy + d[5] * om) - munk)
-    surge = cy * ux + sy * uy
-    sway = -sy * ux + cy * uy
-    position[f, 0] += dt * (surge * cp * cy - sway * sy)
-    position[f, 1] += dt * (surge * cp * sy + sway * cy)
-    position[f, 2] += dt * (surge * sp)
-    yaw[f] += dt * om
-    return cap
-
-
-@njit(cache=True, inline="always")
-def _implicit_momentum(G, K, f, q, d, w):
-    """Take the implicit impulse −w·D·q (w = dt·cap, s) of the new velocities q (3,) from the
-    momentum G (N, 2), K (N,) of fish f, which then holds the momentum after the step."""
-    G[f, 0] -= w * (d[0] * q[0] + (d[1] + d[6]) * q[1] + (d[2] + d[7]) * q[2])
-    G[f, 1] -= w * ((d[1] - d[6]) * q[0] + d[3] * q[1] + (d[4] + d[8]) * q[2])
-    K[f] -= w * ((d[2] - d[7]) * q[0] + (d[4] - d[8]) * q[1] + d[5] * q[2])
+    rate = k + abs(mw)
+    return gx, gy, bx * gy - by * gx, rate, rate * (bx * bx + by * by)
 
 
 @njit(cache=True, inline="always")
 def _solve3(a11, a12, a13, a22, a23, a33, s12, s13, s23, r1, r2, r3):
     """Solve the 3×3 system A·q = r by Cramer's rule, A = S + K with S symmetric (upper triangle
-    a..) and K skew (k12 = s12, k13 = s13, k23 = s23, k_ji = −k_ij). With K = 0 the arithmetic is
-    that of the symmetric solve (every skew term adds an exact 0)."""
+    a..) and K skew (k12 = s12, k13 = s13, k23 = s23, k_ji = −k_ij)."""
     b12 = a12 + s12
     b21 = a12 - s12
     b13 = a13 + s13
@@ -407,79 +305,6 @@ def _solve3(a11, a12, a13, a22, a23, a33, s12, s13, s23, r1, r2, r3):
     c33 = a11 * a22 - b12 * b21
     return ((c11 * r1 + c21 * r2 + c31 * r3) / det, (c12 * r1 + c22 * r2 + c32 * r3) / det,
             (c13 * r1 + c23 * r2 + c33 * r3) / det)
-
-
-@njit(cache=True, inline="always")
-def _velocity_solve(x_old, x_new, xd, g0, g1, k, L, cy, sy, cp, sp, position, backbone, inv_ds, rho_w, b, dt, d, w):
-    """Velocities (U_x, U_y, Ω) of one fish from (M_body + M_added + w·D)·q = (G, K) − shape-change momentum.
-
-    x_old, x_new (n+1, 2) m: body-frame points at t and t+dt; xd (n+1, 2) is
-    overwritten with their rate (m/s) and x_old with x_new. g0, g1 kg·m/s and
-    k kg·m²/s: the momentum G, K after the explicit impulses. cy, sy, cp, sp:
-    cosine and sine of the new yaw and pitch; position (3,) m the new position.
-    d (NDAMP,): the fluid damping matrix D; w = dt·cap (s) its weight. The same
-    pass writes the world backbone (n+1, 3) m at t+dt, which needs the pose only.
-    """
-    n = x_old.shape[0] - 1
-    L3 = L * L * L
-    a11 = 0.0
-    a12 = 0.0
-    a22 = 0.0
-    a13 = 0.0
-    a23 = 0.0
-    a33 = 0.0
-    r1 = g0
-    r2 = g1
-    r3 = k
-    mt = 0.0
-    hx = cp * cy
-    hy = cp * sy
-    _point_out(x_old, x_new, xd, 0, dt, position, backbone, hx, hy, sp, cy, sy)
-    bx, by = _world_point(x_new, 0, cy, sy)
-    for j in range(n):
-        _point_out(x_old, x_new, xd, j + 1, dt, position, backbone, hx, hy, sp, cy, sy)
-        ax = bx
-        ay = by
-        bx, by = _world_point(x_new, j + 1, cy, sy)
-        nx = -(ay - by) * inv_ds
-        ny = (ax - bx) * inv_ds
-        rx = 0.5 * (ax + bx)
-        ry = 0.5 * (ay + by)
-        dxb = 0.5 * (xd[j, 0] + xd[j + 1, 0])
-        dyb = 0.5 * (xd[j, 1] + xd[j + 1, 1])
-        sx = cy * dxb - sy * dyb
-        sy_ = sy * dxb + cy * dyb
-        m = b.density * b.mass[j] * L3
-        a = rho_w * b.added[j] * L3
-        cr = rx * ny - ry * nx
-        sn = sx * nx + sy_ * ny
-        mt += m
-        a11 += a * nx * nx
-        a12 += a * nx * ny
-        a22 += a * ny * ny
-        a13 += a * cr * nx
-        a23 += a * cr * ny
-        a33 += m * (rx * rx + ry * ry) + a * cr * cr
-        r1 -= a * nx * sn
-        r2 -= a * ny * sn
-        r3 -= a * cr * sn  # the body's own shape spin is zero in this frame (see above)
-    return _solve3(a11 + mt + w * d[0], a12 + w * d[1], a13 + w * d[2], a22 + mt + w * d[3], a23 + w * d[4],
-                   a33 + w * d[5], w * d[6], w * d[7], w * d[8], r1, r2, r3)
-
-
-@njit(cache=True, inline="always")
-def _point_out(x_old, x_new, xd, i, dt, position, backbone, hx, hy, hz, cy, sy):
-    """Point i of one fish: its body-frame rate xd[i] (m/s), its world backbone point (m) at
-    t+dt from the new pose (heading hx, hy, hz; yaw cosine and sine cy, sy), and x_old[i] = x_new[i]."""
-    bxf = x_new[i, 0]
-    byl = x_new[i, 1]
-    xd[i, 0] = (bxf - x_old[i, 0]) / dt
-    xd[i, 1] = (byl - x_old[i, 1]) / dt
-    backbone[i, 0] = position[0] + bxf * hx - byl * sy
-    backbone[i, 1] = position[1] + bxf * hy + byl * cy
-    backbone[i, 2] = position[2] + bxf * hz
-    x_old[i, 0] = bxf
-    x_old[i, 1] = byl
 
 
 @njit(cache=True, inline="always")
@@ -504,30 +329,214 @@ def _world_outputs(q, velocity, heading, cy, sy, cp, sp):
 def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, velocity, heading, backbone, capped, d,
                  b, rho_w, dt):
     """Fish ``f``'s step of :func:`advance` (also the CUDA kernel's, :mod:`school.cuda`); ``d`` (NDAMP,) is its
-    damping scratch."""
-    n = x_old.shape[1] - 1
+    damping scratch.
+
+    In order: the fins' and trailing edge's forces at t (they read points the pass below
+    overwrites); the pose by the old velocities (explicit Euler); then one pass over the
+    segments that takes, per segment, the drag at t (old shape, old pose, old rates q₀ and
+    shape rates) and the added mass at t+dt (new shape, new pose, new shape rates), and
+    writes the new shape rates, the world backbone at t+dt and the shape; then the one 3×3
+    solve (M_body + M_added + dt·D)·q = (G, K) + dt·(f₀ + D·q₀) − shape momentum, and the
+    momentum after the step. The fluid force is linearised about q₀, f(q) ≈ f₀ − D·(q − q₀)
+    (semi-implicit Euler), stable at any step; the guard scales the impulses only past
+    ``CAP_LAMBDA_DT``.
+    """
+    xo = x_old[f]
+    xn = x_new[f]
+    xd = xdot[f]
+    bb = backbone[f]
+    n = xo.shape[0] - 1
     L = length[f]
+    L2 = L * L
+    L3 = L2 * L
     inv_ds = n / L  # control points are exactly L/n apart
+    inv_dt = 1.0 / dt
     cy, sy, cp, sp = _frame(yaw[f], pitch[f])
     ux = q[f, 0]
     uy = q[f, 1]
     om = q[f, 2]
-    fx, fy, mz, lam, m_lat, inertia = _fluid_forces(x_old[f], xdot[f], L, cy, sy, ux, uy, om, inv_ds,
-                                                    rho_w, b, d)
-    fx, fy, mz, lam = _fin_forces(x_old[f], xdot[f], L, cy, sy, ux, uy, om, inv_ds, rho_w, b,
-                                  m_lat, inertia, fx, fy, mz, lam, d)
+    d[:] = 0.0
+    fx, fy, mz, l_m, l_i = _fin_forces(xo, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d)
     if b.trailing_edge > 0.0:
-        fx, fy, mz, lam = _trailing_edge(x_old[f], xdot[f], L, cy, sy, ux, uy, om, inv_ds, rho_w, b,
-                                         m_lat, inertia, fx, fy, mz, lam, d)
-    cap = _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, d, ux, uy, om, cy, sy, cp, sp, dt)
+        gx, gy, gz, g_m, g_i = _trailing_edge(xo, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d)
+        fx += gx
+        fy += gy
+        mz += gz
+        l_m += g_m
+        l_i += g_i
+    # the pose by the old velocities; the Munk moment from the old momentum
+    munk = ux * G[f, 1] - uy * G[f, 0]
+    surge = cy * ux + sy * uy
+    sway = -sy * ux + cy * uy
+    px = position[f, 0] + dt * (surge * cp * cy - sway * sy)
+    py = position[f, 1] + dt * (surge * cp * sy + sway * cy)
+    pz = position[f, 2] + dt * (surge * sp)
+    position[f, 0] = px
+    position[f, 1] = py
+    position[f, 2] = pz
+    yaw[f] += dt * om
+    cy1, sy1, cp1, sp1 = _frame(yaw[f], pitch[f])
+    hx = cp1 * cy1
+    hy = cp1 * sy1
+    cf = _friction_coefficient(b, ux, uy, L)
+    kt0 = 0.5 * rho_w * cf * L2
+    kn0 = 0.5 * rho_w * b.cross_flow * L2
+    # sums of the pass: drag force, its damping (d0..d5) and rate parts; masses; added-mass
+    # matrix (a..) and shape momentum (s1..s3) at t+dt
+    m_body = 0.0
+    m_lat = 0.0
+    inertia = 0.0
+    l_t = 0.0
+    l_n = 0.0
+    l_r = 0.0
+    d0 = 0.0
+    d1 = 0.0
+    d2 = 0.0
+    d3 = 0.0
+    d4 = 0.0
+    d5 = 0.0
+    a11 = 0.0
+    a12 = 0.0
+    a13 = 0.0
+    a22 = 0.0
+    a23 = 0.0
+    a33 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    # point j at t (world offset b0, velocity vb) and at t+dt (offset b1, body-frame rate rb),
+    # carried to j+1
+    b0x = cy * xo[0, 0] - sy * xo[0, 1]
+    b0y = sy * xo[0, 0] + cy * xo[0, 1]
+    vbx = ux - om * b0y + cy * xd[0, 0] - sy * xd[0, 1]
+    vby = uy + om * b0x + sy * xd[0, 0] + cy * xd[0, 1]
+    qx = xn[0, 0]
+    qy = xn[0, 1]
+    rbx = (qx - xo[0, 0]) * inv_dt
+    rby = (qy - xo[0, 1]) * inv_dt
+    xd[0, 0] = rbx
+    xd[0, 1] = rby
+    xo[0, 0] = qx
+    xo[0, 1] = qy
+    bb[0, 0] = px + qx * hx - qy * sy1
+    bb[0, 1] = py + qx * hy + qy * cy1
+    bb[0, 2] = pz + qx * sp1
+    b1x = cy1 * qx - sy1 * qy
+    b1y = sy1 * qx + cy1 * qy
+    for j in range(n):
+        a0x = b0x
+        a0y = b0y
+        vax = vbx
+        vay = vby
+        a1x = b1x
+        a1y = b1y
+        rax = rbx
+        ray = rby
+        i = j + 1
+        ox = xo[i, 0]
+        oy = xo[i, 1]
+        b0x = cy * ox - sy * oy
+        b0y = sy * ox + cy * oy
+        vbx = ux - om * b0y + cy * xd[i, 0] - sy * xd[i, 1]
+        vby = uy + om * b0x + sy * xd[i, 0] + cy * xd[i, 1]
+        qx = xn[i, 0]
+        qy = xn[i, 1]
+        rbx = (qx - ox) * inv_dt
+        rby = (qy - oy) * inv_dt
+        xd[i, 0] = rbx
+        xd[i, 1] = rby
+        xo[i, 0] = qx
+        xo[i, 1] = qy
+        bb[i, 0] = px + qx * hx - qy * sy1
+        bb[i, 1] = py + qx * hy + qy * cy1
+        bb[i, 2] = pz + qx * sp1
+        b1x = cy1 * qx - sy1 * qy
+        b1y = sy1 * qx + cy1 * qy
+        mj = b.density * b.mass[j] * L3
+        aj = rho_w * b.added[j] * L3
+        # drag on segment j at t
+        tx = (a0x - b0x) * inv_ds
+        ty = (a0y - b0y) * inv_ds
+        nx = -ty
+        ny = tx
+        rx = 0.5 * (a0x + b0x)
+        ry = 0.5 * (a0y + b0y)
+        vx = 0.5 * (vax + vbx)
+        vy = 0.5 * (vay + vby)
+        vt = vx * tx + vy * ty
+        vn = vx * nx + vy * ny
+        kt = kt0 * b.wet[j] * abs(vt)
+        kn = kn0 * b.depth[j] * abs(vn)
+        ft = -kt * vt
+        fn = -kn * vn
+        sfx = ft * tx + fn * nx
+        sfy = ft * ty + fn * ny
+        fx += sfx
+        fy += sfy
+        mz += rx * sfy - ry * sfx
+        r2 = rx * rx + ry * ry
+        m_body += mj
+        m_lat += mj + aj
+        inertia += (mj + aj) * r2
+        l_t += kt
+        l_n += kn
+        l_r += (kt + kn) * r2
+        # ∂(k|v|v)/∂v = 2k|v| along t and n; (t, r×t) and (n, r×n) map q onto them
+        ct = rx * ty - ry * tx
+        cn = rx * ny - ry * nx
+        d0 += kt * tx * tx + kn * nx * nx
+        d1 += kt * tx * ty + kn * nx * ny
+        d2 += kt * tx * ct + kn * nx * cn
+        d3 += kt * ty * ty + kn * ny * ny
+        d4 += kt * ty * ct + kn * ny * cn
+        d5 += kt * ct * ct + kn * cn * cn
+        # added mass of segment j at t+dt, and the momentum its shape change carries
+        nx = -(a1y - b1y) * inv_ds
+        ny = (a1x - b1x) * inv_ds
+        rx = 0.5 * (a1x + b1x)
+        ry = 0.5 * (a1y + b1y)
+        dxb = 0.5 * (rax + rbx)
+        dyb = 0.5 * (ray + rby)
+        sn = (cy1 * dxb - sy1 * dyb) * nx + (sy1 * dxb + cy1 * dyb) * ny
+        cr = rx * ny - ry * nx
+        a11 += aj * nx * nx
+        a12 += aj * nx * ny
+        a22 += aj * ny * ny
+        a13 += aj * cr * nx
+        a23 += aj * cr * ny
+        a33 += mj * (rx * rx + ry * ry) + aj * cr * cr
+        s1 += aj * nx * sn
+        s2 += aj * ny * sn
+        s3 += aj * cr * sn  # the body's own shape spin is zero in this frame (module docstring)
+    # the drag's damping sums were taken without their factor 2
+    D0 = d[0] + 2.0 * d0
+    D1 = d[1] + 2.0 * d1
+    D2 = d[2] + 2.0 * d2
+    D3 = d[3] + 2.0 * d3
+    D4 = d[4] + 2.0 * d4
+    D5 = d[5] + 2.0 * d5
+    K12 = d[6]
+    K13 = d[7]
+    K23 = d[8]
+    lam = 2.0 * (l_t / m_body + l_n / m_lat + l_r / inertia) + l_m / m_lat + l_i / inertia
+    cap = CAP_LAMBDA_DT / (lam * dt) if lam * dt > CAP_LAMBDA_DT else 1.0
     if cap < 1.0:
         capped[f] += 1
-    cy, sy, cp, sp = _frame(yaw[f], pitch[f])  # the new pose
-    q[f, 0], q[f, 1], q[f, 2] = _velocity_solve(x_old[f], x_new[f], xdot[f], G[f, 0], G[f, 1], K[f], L, cy, sy,
-                                                cp, sp, position[f], backbone[f], inv_ds, rho_w, b, dt, d,
-                                                dt * cap)
-    _implicit_momentum(G, K, f, q[f], d, dt * cap)
-    _world_outputs(q[f], velocity[f], heading[f], cy, sy, cp, sp)
+    w = dt * cap
+    # the momentum after the explicit part of the impulses, f₀ + D·q₀
+    g0 = G[f, 0] + w * (fx + D0 * ux + (D1 + K12) * uy + (D2 + K13) * om)
+    g1 = G[f, 1] + w * (fy + (D1 - K12) * ux + D3 * uy + (D4 + K23) * om)
+    g2 = K[f] + w * (mz + (D2 - K13) * ux + (D4 - K23) * uy + D5 * om) - dt * munk
+    u0, u1, u2 = _solve3(a11 + m_body + w * D0, a12 + w * D1, a13 + w * D2, a22 + m_body + w * D3, a23 + w * D4,
+                         a33 + w * D5, w * K12, w * K13, w * K23, g0 - s1, g1 - s2, g2 - s3)
+    q[f, 0] = u0
+    q[f, 1] = u1
+    q[f, 2] = u2
+    # and the implicit part −w·D·q of the new velocities
+    G[f, 0] = g0 - w * (D0 * u0 + (D1 + K12) * u1 + (D2 + K13) * u2)
+    G[f, 1] = g1 - w * ((D1 - K12) * u0 + D3 * u1 + (D4 + K23) * u2)
+    K[f] = g2 - w * ((D2 - K13) * u0 + (D4 - K23) * u1 + D5 * u2)
+    _world_outputs(q[f], velocity[f], heading[f], cy1, sy1, cp1, sp1)
 
 
 @njit(cache=True, parallel=True)

@@ -71,6 +71,9 @@ class BodyConstants(NamedTuple):
     fins that shed momentum in the swimming plane by Gates' term.  trailing_edge :
     float, the added mass per length at the caudal fin's trailing edge / (ρ_water·L²),
     ¼π·span²·β, when the caudal fin sheds by Lighthill's large-amplitude term (else 0).
+    body_mass (n,): density × mass, kg/m³ (the segments' masses over L³).  mass_total,
+    added_total: the sums of body_mass and of added (the fish's mass over L³, and its
+    lateral added mass over ρ_water·L³).
     """
 
     density: float
@@ -90,6 +93,9 @@ class BodyConstants(NamedTuple):
     fin_area: np.ndarray
     fin_on: np.ndarray
     trailing_edge: float
+    body_mass: np.ndarray
+    mass_total: float
+    added_total: float
 
 
 def body_constants(body, tables) -> BodyConstants:
@@ -106,7 +112,8 @@ def body_constants(body, tables) -> BodyConstants:
         skin_friction=float(h.skin_friction), friction=float(h.friction_factor), viscosity=float(h.viscosity),
         cross_flow=float(h.cross_flow), mass=tables.mass, added=tables.added, depth=tables.depth, wet=tables.wet,
         fin_seg=tables.fin_seg, fin_frac=tables.fin_frac, fin_area=tables.fin_area, fin_on=fin_on,
-        trailing_edge=te,
+        trailing_edge=te, body_mass=float(body.density) * tables.mass,
+        mass_total=float((float(body.density) * tables.mass).sum()), added_total=float(tables.added.sum()),
     )
 
 
@@ -381,18 +388,26 @@ def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, v
     cf = _friction_coefficient(b, ux, uy, L)
     kt0 = 0.5 * rho_w * cf * L2
     kn0 = 0.5 * rho_w * b.cross_flow * L2
-    # sums of the pass: drag force, its damping (d0..d5) and rate parts; masses; added-mass
-    # matrix (a..) and shape momentum (s1..s3) at t+dt
-    m_body = 0.0
-    m_lat = 0.0
+    # The pass works in the body frames, at t (drag) and at t+dt (added mass), where the points
+    # and shape rates need no rotation; its sums are rotated into the world plane once after.
+    # Its sums: drag force (Fx, Fy body, mz) and damping rate parts; the drag's damping as its
+    # isotropic part (iso) and deviator (dc/2, ds): without the factor 2 of ∂(k|v|v)/∂v the 2×2
+    # block is iso/2·I + [[dc/2, ds], [ds, −dc/2]]; its coupling (d2, d4, d5); the masses; the
+    # added-mass matrix (a..) and shape momentum (s1..s3) at t+dt.
+    ubx = cy * ux + sy * uy  # the old rigid velocity in the old body frame
+    uby = -sy * ux + cy * uy
+    rho_l3 = rho_w * L3
+    m_body = b.mass_total * L3
+    m_lat = m_body + b.added_total * rho_l3
+    Fx = 0.0
+    Fy = 0.0
     inertia = 0.0
     l_t = 0.0
     l_n = 0.0
     l_r = 0.0
-    d0 = 0.0
-    d1 = 0.0
+    dc = 0.0
+    ds = 0.0
     d2 = 0.0
-    d3 = 0.0
     d4 = 0.0
     d5 = 0.0
     a11 = 0.0
@@ -404,100 +419,89 @@ def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, v
     s1 = 0.0
     s2 = 0.0
     s3 = 0.0
-    # point j at t (world offset b0, velocity vb) and at t+dt (offset b1, body-frame rate rb),
-    # carried to j+1
-    b0x = cy * xo[0, 0] - sy * xo[0, 1]
-    b0y = sy * xo[0, 0] + cy * xo[0, 1]
-    vbx = ux - om * b0y + cy * xd[0, 0] - sy * xd[0, 1]
-    vby = uy + om * b0x + sy * xd[0, 0] + cy * xd[0, 1]
-    qx = xn[0, 0]
-    qy = xn[0, 1]
-    rbx = (qx - xo[0, 0]) * inv_dt
-    rby = (qy - xo[0, 1]) * inv_dt
+    # point j at t (offset o, velocity v, body frame) and at t+dt (offset p, rate r), carried to j+1
+    obx = xo[0, 0]
+    oby = xo[0, 1]
+    vbx = ubx - om * oby + xd[0, 0]
+    vby = uby + om * obx + xd[0, 1]
+    pbx = xn[0, 0]
+    pby = xn[0, 1]
+    rbx = (pbx - obx) * inv_dt
+    rby = (pby - oby) * inv_dt
     xd[0, 0] = rbx
     xd[0, 1] = rby
-    xo[0, 0] = qx
-    xo[0, 1] = qy
-    bb[0, 0] = px + qx * hx - qy * sy1
-    bb[0, 1] = py + qx * hy + qy * cy1
-    bb[0, 2] = pz + qx * sp1
-    b1x = cy1 * qx - sy1 * qy
-    b1y = sy1 * qx + cy1 * qy
+    xo[0, 0] = pbx
+    xo[0, 1] = pby
+    bb[0, 0] = px + pbx * hx - pby * sy1
+    bb[0, 1] = py + pbx * hy + pby * cy1
+    bb[0, 2] = pz + pbx * sp1
     for j in range(n):
-        a0x = b0x
-        a0y = b0y
+        oax = obx
+        oay = oby
         vax = vbx
         vay = vby
-        a1x = b1x
-        a1y = b1y
+        pax = pbx
+        pay = pby
         rax = rbx
         ray = rby
         i = j + 1
-        ox = xo[i, 0]
-        oy = xo[i, 1]
-        b0x = cy * ox - sy * oy
-        b0y = sy * ox + cy * oy
-        vbx = ux - om * b0y + cy * xd[i, 0] - sy * xd[i, 1]
-        vby = uy + om * b0x + sy * xd[i, 0] + cy * xd[i, 1]
-        qx = xn[i, 0]
-        qy = xn[i, 1]
-        rbx = (qx - ox) * inv_dt
-        rby = (qy - oy) * inv_dt
+        obx = xo[i, 0]
+        oby = xo[i, 1]
+        vbx = ubx - om * oby + xd[i, 0]
+        vby = uby + om * obx + xd[i, 1]
+        pbx = xn[i, 0]
+        pby = xn[i, 1]
+        rbx = (pbx - obx) * inv_dt
+        rby = (pby - oby) * inv_dt
         xd[i, 0] = rbx
         xd[i, 1] = rby
-        xo[i, 0] = qx
-        xo[i, 1] = qy
-        bb[i, 0] = px + qx * hx - qy * sy1
-        bb[i, 1] = py + qx * hy + qy * cy1
-        bb[i, 2] = pz + qx * sp1
-        b1x = cy1 * qx - sy1 * qy
-        b1y = sy1 * qx + cy1 * qy
-        mj = b.density * b.mass[j] * L3
-        aj = rho_w * b.added[j] * L3
-        # drag on segment j at t
-        tx = (a0x - b0x) * inv_ds
-        ty = (a0y - b0y) * inv_ds
-        nx = -ty
-        ny = tx
-        rx = 0.5 * (a0x + b0x)
-        ry = 0.5 * (a0y + b0y)
+        xo[i, 0] = pbx
+        xo[i, 1] = pby
+        bb[i, 0] = px + pbx * hx - pby * sy1
+        bb[i, 1] = py + pbx * hy + pby * cy1
+        bb[i, 2] = pz + pbx * sp1
+        mj = b.body_mass[j] * L3
+        aj = b.added[j] * rho_l3
+        # drag on segment j at t; n = (−t_y, t_x)
+        tx = (oax - obx) * inv_ds
+        ty = (oay - oby) * inv_ds
+        rx = 0.5 * (oax + obx)
+        ry = 0.5 * (oay + oby)
         vx = 0.5 * (vax + vbx)
         vy = 0.5 * (vay + vby)
         vt = vx * tx + vy * ty
-        vn = vx * nx + vy * ny
+        vn = vy * tx - vx * ty
         kt = kt0 * b.wet[j] * abs(vt)
         kn = kn0 * b.depth[j] * abs(vn)
         ft = -kt * vt
         fn = -kn * vn
-        sfx = ft * tx + fn * nx
-        sfy = ft * ty + fn * ny
-        fx += sfx
-        fy += sfy
+        sfx = ft * tx - fn * ty
+        sfy = ft * ty + fn * tx
+        Fx += sfx
+        Fy += sfy
         mz += rx * sfy - ry * sfx
         r2 = rx * rx + ry * ry
-        m_body += mj
-        m_lat += mj + aj
         inertia += (mj + aj) * r2
         l_t += kt
         l_n += kn
         l_r += (kt + kn) * r2
-        # ∂(k|v|v)/∂v = 2k|v| along t and n; (t, r×t) and (n, r×n) map q onto them
+        # ∂(k|v|v)/∂v = 2k|v| along t and n; (t, r×t) and (n, r×n) map q onto them (r×n = r·t)
         ct = rx * ty - ry * tx
-        cn = rx * ny - ry * nx
-        d0 += kt * tx * tx + kn * nx * nx
-        d1 += kt * tx * ty + kn * nx * ny
-        d2 += kt * tx * ct + kn * nx * cn
-        d3 += kt * ty * ty + kn * ny * ny
-        d4 += kt * ty * ct + kn * ny * cn
+        cn = rx * tx + ry * ty
+        txx = tx * tx
+        tyy = ty * ty
+        e = kt - kn
+        dc += e * (txx - tyy)
+        ds += e * tx * ty
+        d2 += kt * tx * ct - kn * ty * cn
+        d4 += kt * ty * ct + kn * tx * cn
         d5 += kt * ct * ct + kn * cn * cn
         # added mass of segment j at t+dt, and the momentum its shape change carries
-        nx = -(a1y - b1y) * inv_ds
-        ny = (a1x - b1x) * inv_ds
-        rx = 0.5 * (a1x + b1x)
-        ry = 0.5 * (a1y + b1y)
-        dxb = 0.5 * (rax + rbx)
-        dyb = 0.5 * (ray + rby)
-        sn = (cy1 * dxb - sy1 * dyb) * nx + (sy1 * dxb + cy1 * dyb) * ny
+        nx = -(pay - pby) * inv_ds
+        ny = (pax - pbx) * inv_ds
+        rx = 0.5 * (pax + pbx)
+        ry = 0.5 * (pay + pby)
+        sn = 0.5 * ((rax + rbx) * nx + (ray + rby) * ny)
         cr = rx * ny - ry * nx
         a11 += aj * nx * nx
         a12 += aj * nx * ny
@@ -508,16 +512,36 @@ def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, v
         s1 += aj * nx * sn
         s2 += aj * ny * sn
         s3 += aj * cr * sn  # the body's own shape spin is zero in this frame (module docstring)
-    # the drag's damping sums were taken without their factor 2
-    D0 = d[0] + 2.0 * d0
-    D1 = d[1] + 2.0 * d1
-    D2 = d[2] + 2.0 * d2
-    D3 = d[3] + 2.0 * d3
-    D4 = d[4] + 2.0 * d4
+    # Into the world plane: vectors by the yaw, the 2×2 deviators by twice the yaw.
+    fx += cy * Fx - sy * Fy
+    fy += sy * Fx + cy * Fy
+    c2 = cy * cy - sy * sy
+    s2y = 2.0 * cy * sy
+    iso = l_t + l_n  # Σ(kt + kn)·|t|², |t| = 1
+    ec = 0.5 * dc
+    ecw = c2 * ec - s2y * ds
+    esw = s2y * ec + c2 * ds
+    D0 = d[0] + iso + 2.0 * ecw  # iso and the deviator are half-sums: ∂(k|v|v)/∂v = 2k|v|
+    D1 = d[1] + 2.0 * esw
+    D3 = d[3] + iso - 2.0 * ecw
+    D2 = d[2] + 2.0 * (cy * d2 - sy * d4)
+    D4 = d[4] + 2.0 * (sy * d2 + cy * d4)
     D5 = d[5] + 2.0 * d5
     K12 = d[6]
     K13 = d[7]
     K23 = d[8]
+    aa = 0.5 * (a11 + a22)
+    ac = 0.5 * (a11 - a22)
+    c2 = cy1 * cy1 - sy1 * sy1
+    s2y = 2.0 * cy1 * sy1
+    acw = c2 * ac - s2y * a12
+    asw = s2y * ac + c2 * a12
+    b11 = aa + acw
+    b22 = aa - acw
+    b13 = cy1 * a13 - sy1 * a23
+    b23 = sy1 * a13 + cy1 * a23
+    t1 = cy1 * s1 - sy1 * s2
+    t2 = sy1 * s1 + cy1 * s2
     lam = 2.0 * (l_t / m_body + l_n / m_lat + l_r / inertia) + l_m / m_lat + l_i / inertia
     cap = CAP_LAMBDA_DT / (lam * dt) if lam * dt > CAP_LAMBDA_DT else 1.0
     if cap < 1.0:
@@ -527,8 +551,8 @@ def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, v
     g0 = G[f, 0] + w * (fx + D0 * ux + (D1 + K12) * uy + (D2 + K13) * om)
     g1 = G[f, 1] + w * (fy + (D1 - K12) * ux + D3 * uy + (D4 + K23) * om)
     g2 = K[f] + w * (mz + (D2 - K13) * ux + (D4 - K23) * uy + D5 * om) - dt * munk
-    u0, u1, u2 = _solve3(a11 + m_body + w * D0, a12 + w * D1, a13 + w * D2, a22 + m_body + w * D3, a23 + w * D4,
-                         a33 + w * D5, w * K12, w * K13, w * K23, g0 - s1, g1 - s2, g2 - s3)
+    u0, u1, u2 = _solve3(b11 + m_body + w * D0, asw + w * D1, b13 + w * D2, b22 + m_body + w * D3, b23 + w * D4,
+                         a33 + w * D5, w * K12, w * K13, w * K23, g0 - t1, g1 - t2, g2 - s3)
     q[f, 0] = u0
     q[f, 1] = u1
     q[f, 2] = u2

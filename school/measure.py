@@ -165,6 +165,7 @@ class Turn:
     min_radius: float      # m, of the beat-averaged centre-of-mass path
     max_joint: float       # rad
     track: Track
+    peak_turn_rate: float = 0.0  # rad/s, of the yaw averaged over one tail beat
 
 
 def turn(angle: float, frequency: float = 4.0, strength: float = 1.0, length: float = 0.3,
@@ -185,8 +186,9 @@ def turn(angle: float, frequency: float = 4.0, strength: float = 1.0, length: fl
     end = int(back[0]) if back.size else len(tr.time) - 1
     after = record(sim, g, int(round(settle / dt)))
     change = beat_mean(after.yaw, dt, frequency) - yaw0
+    rate = np.gradient(smooth_path(tr.yaw[:, None], round(1.0 / (frequency * dt)))[:, 0], dt)
     return Turn(change, tr.time[end] - tr.time[0] + dt, min_turn_radius(tr, dt, frequency, 0, max(end, 2)),
-                max(tr.max_joint, after.max_joint), tr)
+                max(tr.max_joint, after.max_joint), tr, float(np.abs(rate[: max(end, 2)]).max()))
 
 
 @dataclass

@@ -298,7 +298,7 @@ class Body(Strict):
 
 def lighthill_body(length: float = 0.3, propulsion: Propulsion = "carangiform",
                    friction: float = FRICTION_CALIBRATED, gait: dict | None = None, hydro: dict | None = None,
-                   rapid_start: dict | None = None) -> Body:
+                   rapid_start: dict | None = None, turn: dict | None = None) -> Body:
     """The Lighthill body of docs/physics.md (opt-in, issue 15) at ``length`` m.
 
     The caudal fin sheds by Lighthill's (1971) large-amplitude trailing-edge
@@ -308,8 +308,8 @@ def lighthill_body(length: float = 0.3, propulsion: Propulsion = "carangiform",
     0.3 m (Jayne & Lauder 1995, JEB 198:585) with the amplitude laws of
     :class:`Gait` on, and the rapid-start bends ramp by a smootherstep over
     stages linear in length (:class:`RapidStartShape`: 37.5 and 75 ms at
-    0.3 m, 25 and 50 ms at 0.1 m).
-    ``gait``, ``hydro`` and ``rapid_start`` override fields; another
+    0.3 m, 25 and 50 ms at 0.1 m); its fast turns bend 200° head to tail.
+    ``gait``, ``hydro``, ``rapid_start`` and ``turn`` override fields; another
     ``propulsion`` keeps its own default amplitude.
     """
     g = dict(amplitude=0.055, low_amplitude=0.55, amplitude_exponent=-0.26, head_free=True) | (gait or {})
@@ -319,5 +319,8 @@ def lighthill_body(length: float = 0.3, propulsion: Propulsion = "carangiform",
     # Stage durations linear in L about the reference fish (Webb 1978), and at 0.3 m 1.25 times the
     # default's, so the smootherstep's peak bend rate (1.875× the mean) is the smoothstep's (1.5×).
     r = dict(profile="smootherstep", time_offset=0.3, stage1_time=0.0625, stage2_time=0.125) | (rapid_start or {})
+    # A fast turn bends as far as a 145° escape's C (the body's C-starts bend 120–220°); chosen on the
+    # 0.3 m fast turn's radius (Webb 1983), a prediction at other lengths.
+    t = dict(bend=200.0) | (turn or {})
     return Body(length=length, propulsion=propulsion, gait=Gait(**g), hydro=Hydro(**h),
-                rapid_start=RapidStartShape(**r))
+                rapid_start=RapidStartShape(**r), turn=TurnShape(**t))

@@ -82,7 +82,13 @@ def manoeuvres(rep: Report, label: str, body_of) -> None:
                 angle + 10, "commanded ±10°")
     fast = measure.turn(np.radians(90), frequency=6.0, body=b)
     rep.add(f"{label} fast 90° turn (6 Hz): min radius (L)", fast.min_radius / 0.3, 0.11, 0.25,
-            "Webb 1983: 0.11–0.18")
+            "Webb 1983: 0.11–0.18", "calibrated" if label == "Lighthill" else "predicted")
+    rep.add(f"{label} fast 90° turn (6 Hz): peak turning rate (°/s, beat-averaged)",
+            np.degrees(fast.peak_turn_rate), 0.0, np.inf, "reported (issue 15 §4)")
+    for L in (0.1, 0.5):
+        t = measure.turn(np.radians(90), frequency=6.0, length=L, dt=0.001 if L < 0.2 else 0.002, body=body_of(L))
+        rep.add(f"{label} fast 90° turn (6 Hz), L={L}: min radius (L)", t.min_radius / L, 0.11, 0.25,
+                "Webb 1983: 0.11–0.18")
 
     print(f"rapid starts from 3 Hz cruising, L = 0.3 m, dt = 2 ms, {label}")
     accel = {}

@@ -29,6 +29,19 @@ def test_fast_turn_radius():
     assert 0.1 <= r.min_radius / 0.3 <= 1.0
 
 
+@pytest.mark.parametrize("length", [0.1, 0.5])
+def test_lighthill_fast_turn_radius(length):
+    """Webb 1983 (JEB 102:115: minimum radii 0.18 ± 0.02 L for trout, 0.11 ± 0.02 L for bass; issue 15 §4
+    asks 0.11–0.25 L): the Lighthill body's fast 90° turn from 6 Hz cruising has a minimum radius of
+    0.11–0.25 L at 0.1 and 0.5 m (its bend was chosen at 0.3 m), reaches 90° ± 10° and keeps the
+    flexibility limit; its beat-averaged turning rate is reported (Turn.peak_turn_rate) and positive."""
+    r = measure.turn(np.radians(90), frequency=6.0, length=length, dt=0.001 if length < 0.2 else 0.002,
+                     body=lighthill_body(length))
+    assert 0.11 <= r.min_radius / length <= 0.25, r.min_radius / length
+    assert abs(np.degrees(r.heading_change) - 90.0) <= 10.0
+    assert r.max_joint <= FLEX + 1e-12 and r.peak_turn_rate > 0.0
+
+
 def test_weak_turn_is_gentler():
     """Issue 2 §3: the bend is scaled by the commanded strength: a half-strength turn
     still reaches its heading, along a wider path."""

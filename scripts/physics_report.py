@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from school import measure
-from school.species import Body, lighthill_body  # the Lighthill body; scripts/calibrate.py fits its one constant
+from school.species import Body, RapidStartShape, lighthill_body  # the Lighthill body; scripts/calibrate.py fits its one constant
 
 FREQS = [2.0, 3.0, 4.0, 5.0, 6.0, 8.0]
 TERMINAL = 20.0  # s from rest: Re-dependent friction settles in seconds (8 s was still 7 % short at 0.3 m)
@@ -111,6 +111,12 @@ def manoeuvres(rep: Report, label: str, body_of) -> None:
     fine = measure.rapid_start(np.radians(90), dt=0.0005, body=b)
     rep.add(f"{label} escape 90°: peak accel. dt 2 ms / 0.5 ms", accel[90] / fine.peak_acceleration, 0.9, 1.1,
             "issue 15 §1")
+    if label == "default":  # the opt-in smootherstep ramps (continuous shape acceleration)
+        c2 = Body(rapid_start=RapidStartShape(profile="smootherstep"))
+        ratio = (measure.rapid_start(np.radians(90), body=c2).peak_acceleration
+                 / measure.rapid_start(np.radians(90), dt=0.0005, body=c2).peak_acceleration)
+        rep.add("default, rapid_start.profile = smootherstep: escape 90° peak accel. dt 2 ms / 0.5 ms", ratio, 0.9,
+                1.1, "issue 15 §1")
     t3 = measure.rapid_start(np.radians(90), dt=0.001, settle=0.5, body=b).stage_time
     small = measure.rapid_start(np.radians(90), length=0.15, dt=0.001, settle=0.5, body=body_of(0.15))
     rep.add(f"{label} escape 90°: stages 1 + 2 at L = 0.3 m (ms)", t3 * 1e3, 30, 120, "Webb 1978: 42 ms, Chromis")

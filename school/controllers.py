@@ -137,7 +137,8 @@ _PARAMETER_SOURCES = {
              (P_TWAVE, "wave"), (P_TRECOIL, "recoil")),
     "rapid_start": ((P_RBEND, "bend"), (P_RS1, "stage1_time"), (P_RS2, "stage2_time"), (P_RL0, "time_offset"),
                     (P_RRET, "return_stroke"),
-                    (P_RBURST, "burst_frequency"), (P_RBT, "burst_time"), (P_RBAMP, "burst_amplitude")),
+                    (P_RBURST, "burst_frequency"), (P_RBT, "burst_time"), (P_RBAMP, "burst_amplitude"),
+                    (P_RPROF, "continuous_ramps")),
     "climb": ((P_MAXPITCH, "max_pitch"), (P_PRATE, "pitch_rate")),
 }
 _DEGREES = (P_TBEND, P_TTOL, P_RBEND, P_MAXPITCH, P_PRATE)  # given in degrees (/s), kept in radians (/s)
@@ -152,7 +153,6 @@ def species_parameters(body) -> np.ndarray:
             value = getattr(source, name)
             p[i] = np.radians(value) if i in _DEGREES else value
     p[P_RMIN] = body.rapid_start.min_bend / body.rapid_start.bend  # the least bend, a share of the full one
-    p[P_RPROF] = 1.0 if body.rapid_start.profile == "smootherstep" else 0.0
     return p
 
 

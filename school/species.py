@@ -173,6 +173,11 @@ class RapidStartShape(Strict):
         return self.stage1_time * scale, self.stage2_time * scale
 
     @property
+    def continuous_ramps(self) -> float:
+        """1.0 when the stages ramp by a smootherstep, else 0.0 (the controllers' parameter)."""
+        return 1.0 if self.profile == "smootherstep" else 0.0
+
+    @property
     def peak_rate(self) -> float:
         """Peak rate of a stage's ramp over its mean rate (smoothstep 1.5, smootherstep 1.875)."""
         return 1.875 if self.profile == "smootherstep" else 1.5

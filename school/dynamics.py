@@ -332,7 +332,7 @@ def _world_outputs(q, velocity, heading, cy, sy, cp, sp):
     heading[2] = sp
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, velocity, heading, backbone, capped, d,
                  b, rho_w, dt):
     """Fish ``f``'s step of :func:`advance` (also the CUDA kernel's, :mod:`school.cuda`); ``d`` (NDAMP,) is its
@@ -393,7 +393,8 @@ def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, v
     # Its sums: drag force (Fx, Fy body, mz) and damping rate parts; the drag's damping as its
     # isotropic part (iso) and deviator (dc/2, ds): without the factor 2 of ∂(k|v|v)/∂v the 2×2
     # block is iso/2·I + [[dc/2, ds], [ds, −dc/2]]; its coupling (d2, d4, d5); the masses; the
-    # added-mass matrix (a..) and shape momentum (s1..s3) at t+dt.
+    # added-mass matrix (its 2×2 block's deviator ac/2, a12, and a13, a23, a33) and shape momentum
+    # (s1..s3) at t+dt.
     ubx = cy * ux + sy * uy  # the old rigid velocity in the old body frame
     uby = -sy * ux + cy * uy
     rho_l3 = rho_w * L3
@@ -401,7 +402,6 @@ def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, v
     m_lat = m_body + b.added_total * rho_l3
     Fx = 0.0
     Fy = 0.0
-    inertia = 0.0
     l_t = 0.0
     l_n = 0.0
     l_r = 0.0
@@ -410,10 +410,9 @@ def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, v
     d2 = 0.0
     d4 = 0.0
     d5 = 0.0
-    a11 = 0.0
+    ac = 0.0
     a12 = 0.0
     a13 = 0.0
-    a22 = 0.0
     a23 = 0.0
     a33 = 0.0
     s1 = 0.0
@@ -481,7 +480,6 @@ def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, v
         Fy += sfy
         mz += rx * sfy - ry * sfx
         r2 = rx * rx + ry * ry
-        inertia += (mj + aj) * r2
         l_t += kt
         l_n += kn
         l_r += (kt + kn) * r2
@@ -503,9 +501,8 @@ def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, v
         ry = 0.5 * (pay + pby)
         sn = 0.5 * ((rax + rbx) * nx + (ray + rby) * ny)
         cr = rx * ny - ry * nx
-        a11 += aj * nx * nx
+        ac += aj * (nx * nx - ny * ny)
         a12 += aj * nx * ny
-        a22 += aj * ny * ny
         a13 += aj * cr * nx
         a23 += aj * cr * ny
         a33 += mj * (rx * rx + ry * ry) + aj * cr * cr
@@ -530,8 +527,8 @@ def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, v
     K12 = d[6]
     K13 = d[7]
     K23 = d[8]
-    aa = 0.5 * (a11 + a22)
-    ac = 0.5 * (a11 - a22)
+    aa = 0.5 * b.added_total * rho_l3  # ½Σ a_j·|n|², |n| = 1: the isotropic part of the 2×2 block
+    ac = 0.5 * ac
     c2 = cy1 * cy1 - sy1 * sy1
     s2y = 2.0 * cy1 * sy1
     acw = c2 * ac - s2y * a12
@@ -542,7 +539,8 @@ def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, v
     b23 = sy1 * a13 + cy1 * a23
     t1 = cy1 * s1 - sy1 * s2
     t2 = sy1 * s1 + cy1 * s2
-    lam = 2.0 * (l_t / m_body + l_n / m_lat + l_r / inertia) + l_m / m_lat + l_i / inertia
+    # the guard's damping rate, 2k|v|/m_eff with 1/m_eff = 1/M + r²/I, I the yaw inertia at t+dt
+    lam = 2.0 * (l_t / m_body + l_n / m_lat + l_r / a33) + l_m / m_lat + l_i / a33
     cap = CAP_LAMBDA_DT / (lam * dt) if lam * dt > CAP_LAMBDA_DT else 1.0
     if cap < 1.0:
         capped[f] += 1

@@ -36,8 +36,8 @@ NCTL = 23
 # species parameter vector
 (P_AMP, P_LAMBDA, P_FMAX, P_FRATE, P_ATIME, P_SLIP, P_SGAIN, P_MAXBIAS, P_TBEND, P_TBT, P_TST, P_TTOL, P_TWAVE,
  P_RBEND, P_RS1, P_RS2, P_RRET, P_RBURST, P_RBT, P_MAXPITCH, P_PRATE, P_RMIN, P_TRECOIL, P_RBAMP, P_SPGAIN, P_AFULL,
- P_ALOW, P_AEXP, P_LREF) = range(29)
-NPAR = 29
+ P_ALOW, P_AEXP, P_LREF, P_RPROF, P_RL0) = range(31)
+NPAR = 31
 
 from .vocabulary import EVENT_NONE, EVENT_RAPID, EVENT_TURN  # noqa: E402  (codes the kernels write)
 
@@ -135,8 +135,10 @@ _PARAMETER_SOURCES = {
              (P_LREF, "reference_length")),
     "turn": ((P_TBEND, "bend"), (P_TBT, "bend_time"), (P_TST, "straighten_time"), (P_TTOL, "tolerance"),
              (P_TWAVE, "wave"), (P_TRECOIL, "recoil")),
-    "rapid_start": ((P_RBEND, "bend"), (P_RS1, "stage1_time"), (P_RS2, "stage2_time"), (P_RRET, "return_stroke"),
-                    (P_RBURST, "burst_frequency"), (P_RBT, "burst_time"), (P_RBAMP, "burst_amplitude")),
+    "rapid_start": ((P_RBEND, "bend"), (P_RS1, "stage1_time"), (P_RS2, "stage2_time"), (P_RL0, "time_offset"),
+                    (P_RRET, "return_stroke"),
+                    (P_RBURST, "burst_frequency"), (P_RBT, "burst_time"), (P_RBAMP, "burst_amplitude"),
+                    (P_RPROF, "continuous_ramps")),
     "climb": ((P_MAXPITCH, "max_pitch"), (P_PRATE, "pitch_rate")),
 }
 _DEGREES = (P_TBEND, P_TTOL, P_RBEND, P_MAXPITCH, P_PRATE)  # given in degrees (/s), kept in radians (/s)
@@ -162,6 +164,23 @@ def _smooth(x):
     if x >= 1.0:
         return 1.0
     return x * x * (3.0 - 2.0 * x)
+
+
+@njit(cache=True, inline="always")
+def _smoother(x):
+    """Smootherstep 6x⁵ − 15x⁴ + 10x³ of x, clamped to [0, 1]: zero rate and acceleration at both ends."""
+    if x <= 0.0:
+        return 0.0
+    if x >= 1.0:
+        return 1.0
+    return x * x * x * (x * (6.0 * x - 15.0) + 10.0)
+
+
+@njit(cache=True, inline="always")
+def _ramp_share(x, c2):
+    """Share of a ramp done at x ∈ [0, 1] of its time: smootherstep if ``c2`` (continuous
+    acceleration across ramps, :class:`school.species.RapidStartShape`), else smoothstep."""
+    return _smoother(x) if c2 else _smooth(x)
 
 
 @njit(cache=True, inline="always")
@@ -212,7 +231,7 @@ def _requests(c, req, yaw, turn, escape, strength, p, L):
         c[TARGET] = escape
         c[SIDE] = side
         c[STROKES] = 0.0
-        _ramp(c, p[P_RS1] * L, side * mag, 0.0)
+        _ramp(c, p[P_RS1] * (L + p[P_RL0]), side * mag, 0.0)
         return EVENT_RAPID, escape
     if req == TURN and mode == STEADY:
         c[MODE] = TURN
@@ -227,10 +246,11 @@ def _requests(c, req, yaw, turn, escape, strength, p, L):
 
 
 @njit(cache=True, inline="always")
-def _blend(c, dt):
-    """Advance the running ramp of bend and wave shares by dt s; True once it has ended."""
+def _blend(c, dt, c2):
+    """Advance the running ramp of bend and wave shares by dt s (by :func:`_ramp_share`); True
+    once it has ended."""
     c[T] += dt
-    x = _smooth(c[T] / c[T_END])
+    x = _ramp_share(c[T] / c[T_END], c2)
     c[BEND] = c[B0] + (c[B1] - c[B0]) * x
     c[WAVE] = c[W0] + (c[W1] - c[W0]) * x
     return c[T] >= c[T_END]
@@ -287,13 +307,13 @@ def _rapid_start_stages(c, done, yaw, p, L):
     if stage == RS_BEND:
         c[STAGE] = RS_RETURN
         c[FADE0] = 0.0
-        _ramp(c, p[P_RS2] * L, -c[BEND] * p[P_RRET], RS_RETURN_WAVE)
+        _ramp(c, p[P_RS2] * (L + p[P_RL0]), -c[BEND] * p[P_RRET], RS_RETURN_WAVE)
     elif stage == RS_RETURN:
         c[STAGE] = RS_RECOVER
         c[BURST] = RS_BURST
         c[FREQ] = p[P_RBURST]
         c[AMP] = RS_AMP
-        _ramp(c, p[P_RS1] * L, RS_RECOVER_BEND, RS_RECOVER_WAVE)
+        _ramp(c, p[P_RS1] * (L + p[P_RL0]), RS_RECOVER_BEND, RS_RECOVER_WAVE)
     elif stage == RS_RECOVER:
         err = _wrap(c[TARGET] - yaw)
         if abs(err) > p[P_TTOL]:
@@ -387,7 +407,7 @@ def _angles(theta, f, c, mode, amp_scale, L, p, env, denv, s_mid, turn_w, rs_w, 
         rs_share = c[BEND]
         turn_share = 0.0
         if int(c[STAGE]) == RS_BEND:
-            turn_share = c[FADE0] * (1.0 - _smooth(c[T] / c[T_END]))
+            turn_share = c[FADE0] * (1.0 - _ramp_share(c[T] / c[T_END], p[P_RPROF] > 0.0))
     # sin/cos of the wave's argument k·s_i − φ, advanced segment to segment
     # by the angle-addition rule (the midpoints are evenly spaced)
     arg0 = k_wave * s_mid[0] - c[PHASE]
@@ -414,7 +434,7 @@ def control_fish(theta, f, c, L, alive, yaw, q0, q1, amp_scale, pitch, c_mode, c
     kind, value = _requests(c, req, yaw, c_turn, c_escape, c_strength, p, L)
     mode = int(c[MODE])
     if mode != STEADY:
-        done = _blend(c, dt)
+        done = _blend(c, dt, mode == RAPID_START and p[P_RPROF] > 0.0)
         if mode == TURN:
             _turn_stages(c, done, yaw, c_strength, p, L, dt)
         else:

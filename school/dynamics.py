@@ -52,6 +52,9 @@ from numba import njit, prange
 # longer trusted and the guard scales the step's fluid impulses (and counts it).
 # max_dt's pessimistic bound keeps λ·dt ≤ 25, so ordinary runs never reach it.
 CAP_LAMBDA_DT = 100.0
+# Entries of the damping matrix D: its symmetric part's upper triangle by rows (6), then its
+# skew part's entries 12, 13, 23 (3; only Lighthill's trailing-edge term has one).
+NDAMP = 9
 
 
 class BodyConstants(NamedTuple):
@@ -68,6 +71,9 @@ class BodyConstants(NamedTuple):
     fins that shed momentum in the swimming plane by Gates' term.  trailing_edge :
     float, the added mass per length at the caudal fin's trailing edge / (ρ_water·L²),
     ¼π·span²·β, when the caudal fin sheds by Lighthill's large-amplitude term (else 0).
+    body_mass (n,): density × mass, kg/m³ (the segments' masses over L³).  mass_total,
+    added_total: the sums of body_mass and of added (the fish's mass over L³, and its
+    lateral added mass over ρ_water·L³).
     """
 
     density: float
@@ -87,6 +93,9 @@ class BodyConstants(NamedTuple):
     fin_area: np.ndarray
     fin_on: np.ndarray
     trailing_edge: float
+    body_mass: np.ndarray
+    mass_total: float
+    added_total: float
 
 
 def body_constants(body, tables) -> BodyConstants:
@@ -103,7 +112,8 @@ def body_constants(body, tables) -> BodyConstants:
         skin_friction=float(h.skin_friction), friction=float(h.friction_factor), viscosity=float(h.viscosity),
         cross_flow=float(h.cross_flow), mass=tables.mass, added=tables.added, depth=tables.depth, wet=tables.wet,
         fin_seg=tables.fin_seg, fin_frac=tables.fin_frac, fin_area=tables.fin_area, fin_on=fin_on,
-        trailing_edge=te,
+        trailing_edge=te, body_mass=float(body.density) * tables.mass,
+        mass_total=float((float(body.density) * tables.mass).sum()), added_total=float(tables.added.sum()),
     )
 
 
@@ -118,7 +128,7 @@ class MotionState(namedtuple("MotionState", "shape shape_new shape_rate momentum
     planar velocities (U_x, U_y m/s, Ω rad/s).  yaw, pitch (N,) rad.
     position, velocity, heading (N, 3).  backbone (N, n+1, 3) m, world, output.
     length (N,) m.  capped (N,) int64: steps in which the guard of
-    :func:`_momentum_and_pose` scaled the fluid impulses (counted up).  Field names are those of :class:`school.simulation.Group`.
+    :func:`advance_fish` scaled the fluid impulses (counted up).  Field names are those of :class:`school.simulation.Group`.
     """
 
     __slots__ = ()
@@ -172,95 +182,30 @@ def _world_point(x, i, cy, sy):
 
 
 @njit(cache=True, inline="always")
-def _fluid_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d):
-    """Drag on the segments of one fish at t, and the masses the step needs.
-
-    x, xd (n+1, 2) body-frame points (m) and their rates (m/s). Returns the
-    force (fx, fy) N and moment mz N·m in the world plane, the damping rate
-    lam 1/s of the forces, the lateral mass m_lat kg and the inertia kg·m²
-    about the centre of mass. d (6,) is overwritten with the damping matrix
-    D = −∂(f, m)/∂q (the symmetric 3×3's upper triangle by rows; kg/s,
-    kg·m/s, kg·m²/s).
-    """
-    n = x.shape[0] - 1
-    L2 = L * L
-    L3 = L2 * L
-    # The damping rate of each force, 2k|v|/m_eff with 1/m_eff = 1/M + r²/I,
-    # is summed in separable parts (l_t, l_n, l_r) so one pass serves.
-    m_body = 0.0
-    m_lat = 0.0
-    inertia = 0.0
-    l_t = 0.0
-    l_n = 0.0
-    l_r = 0.0
-    fx = 0.0
-    fy = 0.0
-    mz = 0.0
-    d[:] = 0.0
-    cf = b.skin_friction
+def _friction_coefficient(b, ux, uy, L):
+    """Skin-friction coefficient C_f of one fish moving at (ux, uy) m/s, of length L m, by its
+    species' friction law (:class:`BodyConstants`)."""
     if b.flat_plate:  # on the body's own Reynolds number, from the rigid speed
-        cf = b.friction * skin_friction(np.sqrt(ux * ux + uy * uy) * L / b.viscosity)
-    elif b.turbulent:
-        cf = b.friction * turbulent_friction(np.sqrt(ux * ux + uy * uy) * L / b.viscosity)
-    # world-plane offset and velocity of control point j, carried to j+1
-    bx, by = _world_point(x, 0, cy, sy)
-    vbx = ux - om * by + cy * xd[0, 0] - sy * xd[0, 1]
-    vby = uy + om * bx + sy * xd[0, 0] + cy * xd[0, 1]
-    for j in range(n):
-        ax = bx
-        ay = by
-        vax = vbx
-        vay = vby
-        bx, by = _world_point(x, j + 1, cy, sy)
-        vbx = ux - om * by + cy * xd[j + 1, 0] - sy * xd[j + 1, 1]
-        vby = uy + om * bx + sy * xd[j + 1, 0] + cy * xd[j + 1, 1]
-        tx = (ax - bx) * inv_ds
-        ty = (ay - by) * inv_ds
-        nx = -ty
-        ny = tx
-        rx = 0.5 * (ax + bx)
-        ry = 0.5 * (ay + by)
-        vx = 0.5 * (vax + vbx)
-        vy = 0.5 * (vay + vby)
-        vt = vx * tx + vy * ty
-        vn = vx * nx + vy * ny
-        kt = 0.5 * rho_w * cf * b.wet[j] * L2 * abs(vt)
-        kn = 0.5 * rho_w * b.cross_flow * b.depth[j] * L2 * abs(vn)
-        ft = -kt * vt
-        fn = -kn * vn
-        sfx = ft * tx + fn * nx
-        sfy = ft * ty + fn * ny
-        fx += sfx
-        fy += sfy
-        mz += rx * sfy - ry * sfx
-        r2 = rx * rx + ry * ry
-        mj = b.density * b.mass[j] * L3
-        aj = rho_w * b.added[j] * L3
-        m_body += mj
-        m_lat += mj + aj
-        inertia += (mj + aj) * r2
-        l_t += kt
-        l_n += kn
-        l_r += (kt + kn) * r2
-        # ∂(k|v|v)/∂v = 2k|v| along t and n; (t, r×t) and (n, r×n) map q onto them
-        ct = rx * ty - ry * tx
-        cn = rx * ny - ry * nx
-        d[0] += 2.0 * (kt * tx * tx + kn * nx * nx)
-        d[1] += 2.0 * (kt * tx * ty + kn * nx * ny)
-        d[2] += 2.0 * (kt * tx * ct + kn * nx * cn)
-        d[3] += 2.0 * (kt * ty * ty + kn * ny * ny)
-        d[4] += 2.0 * (kt * ty * ct + kn * ny * cn)
-        d[5] += 2.0 * (kt * ct * ct + kn * cn * cn)
-    lam = 2.0 * (l_t / m_body + l_n / m_lat + l_r / inertia)
-    return fx, fy, mz, lam, m_lat, inertia
+        return b.friction * skin_friction(np.sqrt(ux * ux + uy * uy) * L / b.viscosity)
+    if b.turbulent:
+        return b.friction * turbulent_friction(np.sqrt(ux * ux + uy * uy) * L / b.viscosity)
+    return b.skin_friction
 
 
 @njit(cache=True, inline="always")
-def _fin_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, fx, fy, mz, lam, d):
-    """Add the momentum shed by the sharp-edged fins, L = c·ρ·A·|v_n|·v_n (Gates §4), to the
-    force, moment, damping rate and damping matrix d (6,) of :func:`_fluid_forces`; returns
-    them (fx, fy, mz, lam); d is added to in place."""
+def _fin_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d):
+    """The momentum shed by the sharp-edged fins, L = c·ρ·A·|v_n|·v_n (Gates §4), at t.
+
+    x, xd (n+1, 2): body-frame points (m) and rates (m/s) at t. Returns the force (fx, fy) N
+    and moment mz N·m, and the damping rate's parts l_m kg/s and l_i kg·m²/s (the rate is
+    l_m/M_lat + l_i/I); adds the damping to d (NDAMP,) in place.
+    """
     L2 = L * L
+    fx = 0.0
+    fy = 0.0
+    mz = 0.0
+    l_m = 0.0
+    l_i = 0.0
     for k in range(b.fin_seg.shape[0]):
         if not b.fin_on[k]:
             continue
@@ -279,18 +224,20 @@ def _fin_forces(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, 
         vn = vx * nx + vy * ny
         kf = b.fin * rho_w * b.fin_area[k] * L2
         lf = -kf * abs(vn) * vn
-        lam += 2.0 * kf * abs(vn) * (1.0 / m_lat + (rx * rx + ry * ry) / inertia)
+        k2 = 2.0 * kf * abs(vn)
+        l_m += k2
+        l_i += k2 * (rx * rx + ry * ry)
         fx += lf * nx
         fy += lf * ny
         mz += rx * lf * ny - ry * lf * nx
-        _add_normal_damping(d, 2.0 * kf * abs(vn), nx, ny, rx * ny - ry * nx)
-    return fx, fy, mz, lam
+        _add_normal_damping(d, k2, nx, ny, rx * ny - ry * nx)
+    return fx, fy, mz, l_m, l_i
 
 
 @njit(cache=True, inline="always")
 def _add_normal_damping(d, k, nx, ny, cn):
     """Add a damping k (kg/s) along the unit normal (nx, ny) acting at a point of moment arm
-    cn = r×n (m) to the damping matrix d (6,): k·(n, cn)(n, cn)ᵀ, upper triangle by rows."""
+    cn = r×n (m) to the damping matrix d (NDAMP,): k·(n, cn)(n, cn)ᵀ, upper triangle by rows."""
     d[0] += k * nx * nx
     d[1] += k * nx * ny
     d[2] += k * nx * cn
@@ -300,19 +247,21 @@ def _add_normal_damping(d, k, nx, ny, cn):
 
 
 @njit(cache=True, inline="always")
-def _trailing_edge(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inertia, fx, fy, mz, lam, d):
-    """Add the wake's reaction at the caudal fin's trailing edge (Lighthill 1971, Proc R Soc B
-    179:125, large-amplitude elongated-body theory), F = m·w·u·n − ½·m·w²·τ, to the force,
-    moment, damping rate and damping matrix d (6,) of :func:`_fluid_forces`; returns them
-    (fx, fy, mz, lam), d added to in place.
+def _trailing_edge(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d):
+    """The wake's reaction at the caudal fin's trailing edge (Lighthill 1971, Proc R Soc B
+    179:125, large-amplitude elongated-body theory), F = m·w·u·n − ½·m·w²·τ, at t.
 
+    Returns what :func:`_fin_forces` returns (fx, fy, mz, l_m, l_i) and adds its damping to d.
     τ is the tailward tangent of the last segment, n its normal, u = v·τ and w = v·n the
     tangential and normal velocity of the tail point, m = ρ·¼π·span²·β the added mass per
     length of the trailing edge. The fluid momentum m·w·n leaves the tail into the wake at
     the rate −u; the second term is the trailing edge's pressure. Averaged over a beat it
     is the small-amplitude thrust ½m(⟨h_t²⟩ − U²⟨h_x²⟩), which vanishes only at slip 1.
-    Only the symmetric part of −∂F/∂v, −m·u·n nᵀ, joins the implicit damping; the
-    antisymmetric rest, which does no work, stays explicit.
+    The whole of −∂F/∂v joins the implicit damping: its symmetric part −m·u·n nᵀ (held
+    ≥ 0, a damping while the water passes the tail backwards) and its skew part
+    m·w·(τ nᵀ − n τᵀ). The skew part does no work, but explicit it is a rotation of rate
+    m·w/M that explicit Euler amplifies: during a C-start it made the peak acceleration
+    at dt = 2 ms 27 % above the converged one.
     """
     n = x.shape[0] - 1
     ax, ay = _world_point(x, n - 1, cy, sy)
@@ -328,133 +277,41 @@ def _trailing_edge(x, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, m_lat, inerti
     m = b.trailing_edge * rho_w * L * L
     gx = m * (w * u * nx - 0.5 * w * w * tx)
     gy = m * (w * u * ny - 0.5 * w * w * ty)
-    fx += gx
-    fy += gy
-    mz += bx * gy - by * gx
     k = max(-m * u, 0.0)  # damping along n while the water passes the tail backwards
-    lam += k * (1.0 / m_lat + (bx * bx + by * by) / inertia)
-    _add_normal_damping(d, k, nx, ny, bx * ny - by * nx)
-    return fx, fy, mz, lam
+    cn = bx * ny - by * nx
+    _add_normal_damping(d, k, nx, ny, cn)
+    # the skew part m·w·(τ nᵀ − n τᵀ), mapped onto q by (τ, r×τ) and (n, r×n)
+    ct = bx * ty - by * tx
+    mw = m * w
+    d[6] += mw * (tx * ny - nx * ty)
+    d[7] += mw * (tx * cn - nx * ct)
+    d[8] += mw * (ty * cn - ny * ct)
+    rate = k + abs(mw)
+    return gx, gy, bx * gy - by * gx, rate, rate * (bx * bx + by * by)
 
 
 @njit(cache=True, inline="always")
-def _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, d, ux, uy, om, cy, sy, cp, sp, dt):
-    """Move the momentum G (N, 2), K (N,) of fish f by the explicit part of the step's impulses,
-    and its position (N, 3) and yaw (N,) by the old velocities; returns the guard's factor (1: none).
-
-    The fluid force is linearised about the old velocities q0, f(q) ≈ f0 − D·(q − q0)
-    (semi-implicit Euler), so the explicit part f0 + D·q0 goes in here and −dt·D·q
-    joins the velocity solve (:func:`_velocity_solve`, :func:`_implicit_momentum`).
-    That damping is stable at any step; the guard only acts past ``CAP_LAMBDA_DT``.
-    """
-    cap = CAP_LAMBDA_DT / (lam * dt) if lam * dt > CAP_LAMBDA_DT else 1.0
-    munk = ux * G[f, 1] - uy * G[f, 0]
-    G[f, 0] += dt * cap * (fx + d[0] * ux + d[1] * uy + d[2] * om)
-    G[f, 1] += dt * cap * (fy + d[1] * ux + d[3] * uy + d[4] * om)
-    K[f] += dt * (cap * (mz + d[2] * ux + d[4] * uy + d[5] * om) - munk)
-    surge = cy * ux + sy * uy
-    sway = -sy * ux + cy * uy
-    position[f, 0] += dt * (surge * cp * cy - sway * sy)
-    position[f, 1] += dt * (surge * cp * sy + sway * cy)
-    position[f, 2] += dt * (surge * sp)
-    yaw[f] += dt * om
-    return cap
-
-
-@njit(cache=True, inline="always")
-def _implicit_momentum(G, K, f, q, d, w):
-    """Take the implicit impulse −w·D·q (w = dt·cap, s) of the new velocities q (3,) from the
-    momentum G (N, 2), K (N,) of fish f, which then holds the momentum after the step."""
-    G[f, 0] -= w * (d[0] * q[0] + d[1] * q[1] + d[2] * q[2])
-    G[f, 1] -= w * (d[1] * q[0] + d[3] * q[1] + d[4] * q[2])
-    K[f] -= w * (d[2] * q[0] + d[4] * q[1] + d[5] * q[2])
-
-
-@njit(cache=True, inline="always")
-def _solve3(a11, a12, a13, a22, a23, a33, r1, r2, r3):
-    """Solve the symmetric 3×3 system A·q = r by Cramer's rule."""
-    c11 = a22 * a33 - a23 * a23
-    c12 = a13 * a23 - a12 * a33
-    c13 = a12 * a23 - a13 * a22
-    det = a11 * c11 + a12 * c12 + a13 * c13
-    c22 = a11 * a33 - a13 * a13
-    c23 = a12 * a13 - a11 * a23
-    c33 = a11 * a22 - a12 * a12
-    return ((c11 * r1 + c12 * r2 + c13 * r3) / det, (c12 * r1 + c22 * r2 + c23 * r3) / det,
+def _solve3(a11, a12, a13, a22, a23, a33, s12, s13, s23, r1, r2, r3):
+    """Solve the 3×3 system A·q = r by Cramer's rule, A = S + K with S symmetric (upper triangle
+    a..) and K skew (k12 = s12, k13 = s13, k23 = s23, k_ji = −k_ij)."""
+    b12 = a12 + s12
+    b21 = a12 - s12
+    b13 = a13 + s13
+    b31 = a13 - s13
+    b23 = a23 + s23
+    b32 = a23 - s23
+    c11 = a22 * a33 - b23 * b32
+    c12 = b23 * b31 - b21 * a33
+    c13 = b21 * b32 - a22 * b31
+    det = a11 * c11 + b12 * c12 + b13 * c13
+    c21 = b13 * b32 - b12 * a33
+    c22 = a11 * a33 - b13 * b31
+    c23 = b12 * b31 - a11 * b32
+    c31 = b12 * b23 - b13 * a22
+    c32 = b13 * b21 - a11 * b23
+    c33 = a11 * a22 - b12 * b21
+    return ((c11 * r1 + c21 * r2 + c31 * r3) / det, (c12 * r1 + c22 * r2 + c32 * r3) / det,
             (c13 * r1 + c23 * r2 + c33 * r3) / det)
-
-
-@njit(cache=True, inline="always")
-def _velocity_solve(x_old, x_new, xd, g0, g1, k, L, cy, sy, cp, sp, position, backbone, inv_ds, rho_w, b, dt, d, w):
-    """Velocities (U_x, U_y, Ω) of one fish from (M_body + M_added + w·D)·q = (G, K) − shape-change momentum.
-
-    x_old, x_new (n+1, 2) m: body-frame points at t and t+dt; xd (n+1, 2) is
-    overwritten with their rate (m/s) and x_old with x_new. g0, g1 kg·m/s and
-    k kg·m²/s: the momentum G, K after the explicit impulses. cy, sy, cp, sp:
-    cosine and sine of the new yaw and pitch; position (3,) m the new position.
-    d (6,): the fluid damping matrix D; w = dt·cap (s) its weight. The same
-    pass writes the world backbone (n+1, 3) m at t+dt, which needs the pose only.
-    """
-    n = x_old.shape[0] - 1
-    L3 = L * L * L
-    a11 = 0.0
-    a12 = 0.0
-    a22 = 0.0
-    a13 = 0.0
-    a23 = 0.0
-    a33 = 0.0
-    r1 = g0
-    r2 = g1
-    r3 = k
-    mt = 0.0
-    hx = cp * cy
-    hy = cp * sy
-    _point_out(x_old, x_new, xd, 0, dt, position, backbone, hx, hy, sp, cy, sy)
-    bx, by = _world_point(x_new, 0, cy, sy)
-    for j in range(n):
-        _point_out(x_old, x_new, xd, j + 1, dt, position, backbone, hx, hy, sp, cy, sy)
-        ax = bx
-        ay = by
-        bx, by = _world_point(x_new, j + 1, cy, sy)
-        nx = -(ay - by) * inv_ds
-        ny = (ax - bx) * inv_ds
-        rx = 0.5 * (ax + bx)
-        ry = 0.5 * (ay + by)
-        dxb = 0.5 * (xd[j, 0] + xd[j + 1, 0])
-        dyb = 0.5 * (xd[j, 1] + xd[j + 1, 1])
-        sx = cy * dxb - sy * dyb
-        sy_ = sy * dxb + cy * dyb
-        m = b.density * b.mass[j] * L3
-        a = rho_w * b.added[j] * L3
-        cr = rx * ny - ry * nx
-        sn = sx * nx + sy_ * ny
-        mt += m
-        a11 += a * nx * nx
-        a12 += a * nx * ny
-        a22 += a * ny * ny
-        a13 += a * cr * nx
-        a23 += a * cr * ny
-        a33 += m * (rx * rx + ry * ry) + a * cr * cr
-        r1 -= a * nx * sn
-        r2 -= a * ny * sn
-        r3 -= a * cr * sn  # the body's own shape spin is zero in this frame (see above)
-    return _solve3(a11 + mt + w * d[0], a12 + w * d[1], a13 + w * d[2], a22 + mt + w * d[3], a23 + w * d[4],
-                   a33 + w * d[5], r1, r2, r3)
-
-
-@njit(cache=True, inline="always")
-def _point_out(x_old, x_new, xd, i, dt, position, backbone, hx, hy, hz, cy, sy):
-    """Point i of one fish: its body-frame rate xd[i] (m/s), its world backbone point (m) at
-    t+dt from the new pose (heading hx, hy, hz; yaw cosine and sine cy, sy), and x_old[i] = x_new[i]."""
-    bxf = x_new[i, 0]
-    byl = x_new[i, 1]
-    xd[i, 0] = (bxf - x_old[i, 0]) / dt
-    xd[i, 1] = (byl - x_old[i, 1]) / dt
-    backbone[i, 0] = position[0] + bxf * hx - byl * sy
-    backbone[i, 1] = position[1] + bxf * hy + byl * cy
-    backbone[i, 2] = position[2] + bxf * hz
-    x_old[i, 0] = bxf
-    x_old[i, 1] = byl
 
 
 @njit(cache=True, inline="always")
@@ -475,34 +332,233 @@ def _world_outputs(q, velocity, heading, cy, sy, cp, sp):
     heading[2] = sp
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, velocity, heading, backbone, capped, d,
                  b, rho_w, dt):
-    """Fish ``f``'s step of :func:`advance` (also the CUDA kernel's, :mod:`school.cuda`); ``d`` (6,) is its
-    damping scratch."""
-    n = x_old.shape[1] - 1
+    """Fish ``f``'s step of :func:`advance` (also the CUDA kernel's, :mod:`school.cuda`); ``d`` (NDAMP,) is its
+    damping scratch.
+
+    In order: the fins' and trailing edge's forces at t (they read points the pass below
+    overwrites); the pose by the old velocities (explicit Euler); then one pass over the
+    segments that takes, per segment, the drag at t (old shape, old pose, old rates q₀ and
+    shape rates) and the added mass at t+dt (new shape, new pose, new shape rates), and
+    writes the new shape rates, the world backbone at t+dt and the shape; then the one 3×3
+    solve (M_body + M_added + dt·D)·q = (G, K) + dt·(f₀ + D·q₀) − shape momentum, and the
+    momentum after the step. The fluid force is linearised about q₀, f(q) ≈ f₀ − D·(q − q₀)
+    (semi-implicit Euler), stable at any step; the guard scales the impulses only past
+    ``CAP_LAMBDA_DT``.
+    """
+    xo = x_old[f]
+    xn = x_new[f]
+    xd = xdot[f]
+    bb = backbone[f]
+    n = xo.shape[0] - 1
     L = length[f]
+    L2 = L * L
+    L3 = L2 * L
     inv_ds = n / L  # control points are exactly L/n apart
+    inv_dt = 1.0 / dt
     cy, sy, cp, sp = _frame(yaw[f], pitch[f])
     ux = q[f, 0]
     uy = q[f, 1]
     om = q[f, 2]
-    fx, fy, mz, lam, m_lat, inertia = _fluid_forces(x_old[f], xdot[f], L, cy, sy, ux, uy, om, inv_ds,
-                                                    rho_w, b, d)
-    fx, fy, mz, lam = _fin_forces(x_old[f], xdot[f], L, cy, sy, ux, uy, om, inv_ds, rho_w, b,
-                                  m_lat, inertia, fx, fy, mz, lam, d)
+    d[:] = 0.0
+    fx, fy, mz, l_m, l_i = _fin_forces(xo, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d)
     if b.trailing_edge > 0.0:
-        fx, fy, mz, lam = _trailing_edge(x_old[f], xdot[f], L, cy, sy, ux, uy, om, inv_ds, rho_w, b,
-                                         m_lat, inertia, fx, fy, mz, lam, d)
-    cap = _momentum_and_pose(G, K, position, yaw, f, fx, fy, mz, lam, d, ux, uy, om, cy, sy, cp, sp, dt)
+        gx, gy, gz, g_m, g_i = _trailing_edge(xo, xd, L, cy, sy, ux, uy, om, inv_ds, rho_w, b, d)
+        fx += gx
+        fy += gy
+        mz += gz
+        l_m += g_m
+        l_i += g_i
+    # the pose by the old velocities; the Munk moment from the old momentum
+    munk = ux * G[f, 1] - uy * G[f, 0]
+    surge = cy * ux + sy * uy
+    sway = -sy * ux + cy * uy
+    px = position[f, 0] + dt * (surge * cp * cy - sway * sy)
+    py = position[f, 1] + dt * (surge * cp * sy + sway * cy)
+    pz = position[f, 2] + dt * (surge * sp)
+    position[f, 0] = px
+    position[f, 1] = py
+    position[f, 2] = pz
+    yaw[f] += dt * om
+    cy1, sy1, cp1, sp1 = _frame(yaw[f], pitch[f])
+    hx = cp1 * cy1
+    hy = cp1 * sy1
+    cf = _friction_coefficient(b, ux, uy, L)
+    kt0 = 0.5 * rho_w * cf * L2
+    kn0 = 0.5 * rho_w * b.cross_flow * L2
+    # The pass works in the body frames, at t (drag) and at t+dt (added mass), where the points
+    # and shape rates need no rotation; its sums are rotated into the world plane once after.
+    # Its sums: drag force (Fx, Fy body, mz) and damping rate parts; the drag's damping as its
+    # isotropic part (iso) and deviator (dc/2, ds): without the factor 2 of ∂(k|v|v)/∂v the 2×2
+    # block is iso/2·I + [[dc/2, ds], [ds, −dc/2]]; its coupling (d2, d4, d5); the masses; the
+    # added-mass matrix (its 2×2 block's deviator ac/2, a12, and a13, a23, a33) and shape momentum
+    # (s1..s3) at t+dt.
+    ubx = cy * ux + sy * uy  # the old rigid velocity in the old body frame
+    uby = -sy * ux + cy * uy
+    rho_l3 = rho_w * L3
+    m_body = b.mass_total * L3
+    m_lat = m_body + b.added_total * rho_l3
+    Fx = 0.0
+    Fy = 0.0
+    l_t = 0.0
+    l_n = 0.0
+    l_r = 0.0
+    dc = 0.0
+    ds = 0.0
+    d2 = 0.0
+    d4 = 0.0
+    d5 = 0.0
+    ac = 0.0
+    a12 = 0.0
+    a13 = 0.0
+    a23 = 0.0
+    a33 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    # point j at t (offset o, velocity v, body frame) and at t+dt (offset p, rate r), carried to j+1
+    obx = xo[0, 0]
+    oby = xo[0, 1]
+    vbx = ubx - om * oby + xd[0, 0]
+    vby = uby + om * obx + xd[0, 1]
+    pbx = xn[0, 0]
+    pby = xn[0, 1]
+    rbx = (pbx - obx) * inv_dt
+    rby = (pby - oby) * inv_dt
+    xd[0, 0] = rbx
+    xd[0, 1] = rby
+    xo[0, 0] = pbx
+    xo[0, 1] = pby
+    bb[0, 0] = px + pbx * hx - pby * sy1
+    bb[0, 1] = py + pbx * hy + pby * cy1
+    bb[0, 2] = pz + pbx * sp1
+    for j in range(n):
+        oax = obx
+        oay = oby
+        vax = vbx
+        vay = vby
+        pax = pbx
+        pay = pby
+        rax = rbx
+        ray = rby
+        i = j + 1
+        obx = xo[i, 0]
+        oby = xo[i, 1]
+        vbx = ubx - om * oby + xd[i, 0]
+        vby = uby + om * obx + xd[i, 1]
+        pbx = xn[i, 0]
+        pby = xn[i, 1]
+        rbx = (pbx - obx) * inv_dt
+        rby = (pby - oby) * inv_dt
+        xd[i, 0] = rbx
+        xd[i, 1] = rby
+        xo[i, 0] = pbx
+        xo[i, 1] = pby
+        bb[i, 0] = px + pbx * hx - pby * sy1
+        bb[i, 1] = py + pbx * hy + pby * cy1
+        bb[i, 2] = pz + pbx * sp1
+        mj = b.body_mass[j] * L3
+        aj = b.added[j] * rho_l3
+        # drag on segment j at t; n = (−t_y, t_x)
+        tx = (oax - obx) * inv_ds
+        ty = (oay - oby) * inv_ds
+        rx = 0.5 * (oax + obx)
+        ry = 0.5 * (oay + oby)
+        vx = 0.5 * (vax + vbx)
+        vy = 0.5 * (vay + vby)
+        vt = vx * tx + vy * ty
+        vn = vy * tx - vx * ty
+        kt = kt0 * b.wet[j] * abs(vt)
+        kn = kn0 * b.depth[j] * abs(vn)
+        ft = -kt * vt
+        fn = -kn * vn
+        sfx = ft * tx - fn * ty
+        sfy = ft * ty + fn * tx
+        Fx += sfx
+        Fy += sfy
+        mz += rx * sfy - ry * sfx
+        r2 = rx * rx + ry * ry
+        l_t += kt
+        l_n += kn
+        l_r += (kt + kn) * r2
+        # ∂(k|v|v)/∂v = 2k|v| along t and n; (t, r×t) and (n, r×n) map q onto them (r×n = r·t)
+        ct = rx * ty - ry * tx
+        cn = rx * tx + ry * ty
+        txx = tx * tx
+        tyy = ty * ty
+        e = kt - kn
+        dc += e * (txx - tyy)
+        ds += e * tx * ty
+        d2 += kt * tx * ct - kn * ty * cn
+        d4 += kt * ty * ct + kn * tx * cn
+        d5 += kt * ct * ct + kn * cn * cn
+        # added mass of segment j at t+dt, and the momentum its shape change carries
+        nx = -(pay - pby) * inv_ds
+        ny = (pax - pbx) * inv_ds
+        rx = 0.5 * (pax + pbx)
+        ry = 0.5 * (pay + pby)
+        sn = 0.5 * ((rax + rbx) * nx + (ray + rby) * ny)
+        cr = rx * ny - ry * nx
+        ac += aj * (nx * nx - ny * ny)
+        a12 += aj * nx * ny
+        a13 += aj * cr * nx
+        a23 += aj * cr * ny
+        a33 += mj * (rx * rx + ry * ry) + aj * cr * cr
+        s1 += aj * nx * sn
+        s2 += aj * ny * sn
+        s3 += aj * cr * sn  # the body's own shape spin is zero in this frame (module docstring)
+    # Into the world plane: vectors by the yaw, the 2×2 deviators by twice the yaw.
+    fx += cy * Fx - sy * Fy
+    fy += sy * Fx + cy * Fy
+    c2 = cy * cy - sy * sy
+    s2y = 2.0 * cy * sy
+    iso = l_t + l_n  # Σ(kt + kn)·|t|², |t| = 1
+    ec = 0.5 * dc
+    ecw = c2 * ec - s2y * ds
+    esw = s2y * ec + c2 * ds
+    D0 = d[0] + iso + 2.0 * ecw  # iso and the deviator are half-sums: ∂(k|v|v)/∂v = 2k|v|
+    D1 = d[1] + 2.0 * esw
+    D3 = d[3] + iso - 2.0 * ecw
+    D2 = d[2] + 2.0 * (cy * d2 - sy * d4)
+    D4 = d[4] + 2.0 * (sy * d2 + cy * d4)
+    D5 = d[5] + 2.0 * d5
+    K12 = d[6]
+    K13 = d[7]
+    K23 = d[8]
+    aa = 0.5 * b.added_total * rho_l3  # ½Σ a_j·|n|², |n| = 1: the isotropic part of the 2×2 block
+    ac = 0.5 * ac
+    c2 = cy1 * cy1 - sy1 * sy1
+    s2y = 2.0 * cy1 * sy1
+    acw = c2 * ac - s2y * a12
+    asw = s2y * ac + c2 * a12
+    b11 = aa + acw
+    b22 = aa - acw
+    b13 = cy1 * a13 - sy1 * a23
+    b23 = sy1 * a13 + cy1 * a23
+    t1 = cy1 * s1 - sy1 * s2
+    t2 = sy1 * s1 + cy1 * s2
+    # the guard's damping rate, 2k|v|/m_eff with 1/m_eff = 1/M + r²/I, I the yaw inertia at t+dt
+    lam = 2.0 * (l_t / m_body + l_n / m_lat + l_r / a33) + l_m / m_lat + l_i / a33
+    cap = CAP_LAMBDA_DT / (lam * dt) if lam * dt > CAP_LAMBDA_DT else 1.0
     if cap < 1.0:
         capped[f] += 1
-    cy, sy, cp, sp = _frame(yaw[f], pitch[f])  # the new pose
-    q[f, 0], q[f, 1], q[f, 2] = _velocity_solve(x_old[f], x_new[f], xdot[f], G[f, 0], G[f, 1], K[f], L, cy, sy,
-                                                cp, sp, position[f], backbone[f], inv_ds, rho_w, b, dt, d,
-                                                dt * cap)
-    _implicit_momentum(G, K, f, q[f], d, dt * cap)
-    _world_outputs(q[f], velocity[f], heading[f], cy, sy, cp, sp)
+    w = dt * cap
+    # the momentum after the explicit part of the impulses, f₀ + D·q₀
+    g0 = G[f, 0] + w * (fx + D0 * ux + (D1 + K12) * uy + (D2 + K13) * om)
+    g1 = G[f, 1] + w * (fy + (D1 - K12) * ux + D3 * uy + (D4 + K23) * om)
+    g2 = K[f] + w * (mz + (D2 - K13) * ux + (D4 - K23) * uy + D5 * om) - dt * munk
+    u0, u1, u2 = _solve3(b11 + m_body + w * D0, asw + w * D1, b13 + w * D2, b22 + m_body + w * D3, b23 + w * D4,
+                         a33 + w * D5, w * K12, w * K13, w * K23, g0 - t1, g1 - t2, g2 - s3)
+    q[f, 0] = u0
+    q[f, 1] = u1
+    q[f, 2] = u2
+    # and the implicit part −w·D·q of the new velocities
+    G[f, 0] = g0 - w * (D0 * u0 + (D1 + K12) * u1 + (D2 + K13) * u2)
+    G[f, 1] = g1 - w * ((D1 - K12) * u0 + D3 * u1 + (D4 + K23) * u2)
+    K[f] = g2 - w * ((D2 - K13) * u0 + (D4 - K23) * u1 + D5 * u2)
+    _world_outputs(q[f], velocity[f], heading[f], cy1, sy1, cp1, sp1)
 
 
 @njit(cache=True, parallel=True)
@@ -529,7 +585,7 @@ def advance(s, b, rho_w, dt):
     heading = s.heading
     backbone = s.backbone
     capped = s.capped
-    damping = np.empty((x_old.shape[0], 6))  # D of each fish, scratch of the step
+    damping = np.empty((x_old.shape[0], NDAMP))  # D of each fish, scratch of the step
     for f in prange(x_old.shape[0]):
         advance_fish(f, x_old, x_new, xdot, G, K, q, yaw, pitch, position, length, velocity, heading, backbone, capped,
                      damping[f], b, rho_w, dt)

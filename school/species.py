@@ -148,18 +148,55 @@ class RapidStartShape(Strict):
     the tail pushes against the water (the asymmetry is what turns the fish);
     then the tail beats at the burst frequency. The bend grows with the
     escape angle, from ``min_bend`` for a small one to ``bend`` for 180°.
+
+    ``profile``: each stage's bend moves by a smoothstep (the default) or a
+    smootherstep. A smoothstep's acceleration jumps at both ends (±6/T²), so
+    the shape's acceleration, and with the added mass the body's, jumps where
+    stage 1 meets stage 2; its peak is then a cusp that no step resolves (the
+    peak acceleration of a 90° escape rose 57 → 86 m/s² from dt = 2 to
+    0.125 ms). A smootherstep (minimum jerk) makes that acceleration
+    continuous, and the peak converges (issue 15 §1). Its peak bend rate is
+    1.875 times the mean, against 1.5.
+
+    Stage k lasts ``stagek_time``·(L + ``time_offset``) s (L in m). Webb 1978
+    (JEB 74:211, seven species) found the stage durations a linear function
+    of length and the acceleration rates not a function of size; Domenici &
+    Blake 1993 (Can J Zool 71:2319) likewise found the maximum acceleration
+    size-independent. With geometrically similar bends the acceleration
+    goes as L/T², so durations proportional to L (the default offset 0) make
+    it fall as 1/L; an offset L₀ makes it L/(L + L₀)², flat about L = L₀.
     """
+
+    def stage_times(self, length: float) -> tuple[float, float]:
+        """Durations (s) of stages 1 and 2 of a fish of ``length`` m."""
+        scale = length + self.time_offset
+        return self.stage1_time * scale, self.stage2_time * scale
+
+    @property
+    def continuous_ramps(self) -> float:
+        """1.0 when the stages ramp by a smootherstep, else 0.0 (the controllers' parameter)."""
+        return 1.0 if self.profile == "smootherstep" else 0.0
+
+    @property
+    def peak_rate(self) -> float:
+        """Peak rate of a stage's ramp over its mean rate (smoothstep 1.5, smootherstep 1.875)."""
+        return 1.875 if self.profile == "smootherstep" else 1.5
 
     shape: Literal["C", "L"] = "C"
     bend: float = Field(220.0, gt=0.0, le=720.0, description="deg, head-to-tail bend for a 180° escape")
     min_bend: float = Field(120.0, ge=0.0, le=720.0, description="deg, head-to-tail bend for a 0° escape")
     weights: Optional[list[float]] = Field(None, description="per-joint share of the bend, head first")
-    stage1_time: float = Field(0.1, gt=0.0, le=5.0, description="s per m of body length")
-    stage2_time: float = Field(0.2, gt=0.0, le=5.0, description="s per m of body length")
+    stage1_time: float = Field(0.1, gt=0.0, le=5.0, description="s per m of body length (+ time_offset)")
+    stage2_time: float = Field(0.2, gt=0.0, le=5.0, description="s per m of body length (+ time_offset)")
+    time_offset: float = Field(0.0, ge=0.0, le=10.0,
+                               description="m, stage k lasts stagek_time·(L + time_offset): linear in L")
     return_stroke: float = Field(0.4, ge=0.0, le=1.0, description="stage-2 overshoot to the other side, share of bend")
     burst_frequency: float = Field(14.0, gt=0.0, le=40.0, description="Hz, tail beat right after the start")
     burst_amplitude: float = Field(1.6, ge=0.5, le=4.0, description="tail amplitude of the burst, times the gait's")
     burst_time: float = Field(0.5, ge=0.0, le=10.0, description="s, decay of the burst toward the cruise command")
+    profile: Literal["smoothstep", "smootherstep"] = Field(
+        "smoothstep", description="ramp of the stages' bends: smootherstep has zero rate and acceleration at "
+                                  "both ends, so the shape's acceleration is continuous from stage to stage")
 
     @model_validator(mode="after")
     def _bends(self) -> "RapidStartShape":
@@ -171,7 +208,7 @@ class RapidStartShape(Strict):
 # Boundary-layer thinning factor on the turbulent plate's C_f for the Lighthill body, calibrated by
 # scripts/calibrate.py on its one declared case (carangiform, L = 0.3 m, 5 Hz, terminal speed to
 # Bainbridge 1958's 2.75 BL/s); rerun it after a change. Not yet the default (docs/physics.md).
-FRICTION_CALIBRATED = 2.723
+FRICTION_CALIBRATED = 2.508
 
 
 class Hydro(Strict):
@@ -262,3 +299,33 @@ class Body(Strict):
     @property
     def wavelength(self) -> float:
         return self.gait.wavelength if self.gait.wavelength is not None else GAIT_DEFAULTS[self.propulsion][1]
+
+
+def lighthill_body(length: float = 0.3, propulsion: Propulsion = "carangiform",
+                   friction: float = FRICTION_CALIBRATED, gait: dict | None = None, hydro: dict | None = None,
+                   rapid_start: dict | None = None, turn: dict | None = None) -> Body:
+    """The Lighthill body of docs/physics.md (opt-in, issue 15) at ``length`` m.
+
+    The caudal fin sheds by Lighthill's (1971) large-amplitude trailing-edge
+    term, skin friction is the turbulent plate's times the thinning factor
+    ``friction`` (scripts/calibrate.py fits it), the carangiform envelope
+    prescribes no snout motion, the tail half-amplitude is 0.055 L at 5 Hz and
+    0.3 m (Jayne & Lauder 1995, JEB 198:585) with the amplitude laws of
+    :class:`Gait` on, and the rapid-start bends ramp by a smootherstep over
+    stages linear in length (:class:`RapidStartShape`: 37.5 and 75 ms at
+    0.3 m, 25 and 50 ms at 0.1 m); its fast turns bend 200° head to tail.
+    ``gait``, ``hydro``, ``rapid_start`` and ``turn`` override fields; another
+    ``propulsion`` keeps its own default amplitude.
+    """
+    g = dict(amplitude=0.055, low_amplitude=0.55, amplitude_exponent=-0.26, head_free=True) | (gait or {})
+    if propulsion != "carangiform" and "amplitude" not in (gait or {}):
+        g.pop("amplitude")
+    h = dict(friction_law="turbulent", friction_factor=friction, caudal="lighthill") | (hydro or {})
+    # Stage durations linear in L about the reference fish (Webb 1978), and at 0.3 m 1.25 times the
+    # default's, so the smootherstep's peak bend rate (1.875× the mean) is the smoothstep's (1.5×).
+    r = dict(profile="smootherstep", time_offset=0.3, stage1_time=0.0625, stage2_time=0.125) | (rapid_start or {})
+    # A fast turn bends as far as a 145° escape's C (the body's C-starts bend 120–220°); chosen on the
+    # 0.3 m fast turn's radius (Webb 1983), a prediction at other lengths.
+    t = dict(bend=200.0) | (turn or {})
+    return Body(length=length, propulsion=propulsion, gait=Gait(**g), hydro=Hydro(**h),
+                rapid_start=RapidStartShape(**r), turn=TurnShape(**t))

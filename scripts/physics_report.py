@@ -17,10 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from calibrate import case_body  # the Lighthill body whose one constant scripts/calibrate.py fits
-
 from school import measure
-from school.species import Body
+from school.species import Body, RapidStartShape, lighthill_body  # the Lighthill body; scripts/calibrate.py fits its one constant
 
 FREQS = [2.0, 3.0, 4.0, 5.0, 6.0, 8.0]
 TERMINAL = 20.0  # s from rest: Re-dependent friction settles in seconds (8 s was still 7 % short at 0.3 m)
@@ -84,7 +82,13 @@ def manoeuvres(rep: Report, label: str, body_of) -> None:
                 angle + 10, "commanded ±10°")
     fast = measure.turn(np.radians(90), frequency=6.0, body=b)
     rep.add(f"{label} fast 90° turn (6 Hz): min radius (L)", fast.min_radius / 0.3, 0.11, 0.25,
-            "Webb 1983: 0.11–0.18")
+            "Webb 1983: 0.11–0.18", "calibrated" if label == "Lighthill" else "predicted")
+    rep.add(f"{label} fast 90° turn (6 Hz): peak turning rate (°/s, beat-averaged)",
+            np.degrees(fast.peak_turn_rate), 0.0, np.inf, "reported (issue 15 §4)")
+    for L in (0.1, 0.5):
+        t = measure.turn(np.radians(90), frequency=6.0, length=L, dt=0.001 if L < 0.2 else 0.002, body=body_of(L))
+        rep.add(f"{label} fast 90° turn (6 Hz), L={L}: min radius (L)", t.min_radius / L, 0.11, 0.25,
+                "Webb 1983: 0.11–0.18")
 
     print(f"rapid starts from 3 Hz cruising, L = 0.3 m, dt = 2 ms, {label}")
     accel = {}
@@ -107,6 +111,12 @@ def manoeuvres(rep: Report, label: str, body_of) -> None:
     fine = measure.rapid_start(np.radians(90), dt=0.0005, body=b)
     rep.add(f"{label} escape 90°: peak accel. dt 2 ms / 0.5 ms", accel[90] / fine.peak_acceleration, 0.9, 1.1,
             "issue 15 §1")
+    if label == "default":  # the opt-in smootherstep ramps (continuous shape acceleration)
+        c2 = Body(rapid_start=RapidStartShape(profile="smootherstep"))
+        ratio = (measure.rapid_start(np.radians(90), body=c2).peak_acceleration
+                 / measure.rapid_start(np.radians(90), dt=0.0005, body=c2).peak_acceleration)
+        rep.add("default, rapid_start.profile = smootherstep: escape 90° peak accel. dt 2 ms / 0.5 ms", ratio, 0.9,
+                1.1, "issue 15 §1")
     t3 = measure.rapid_start(np.radians(90), dt=0.001, settle=0.5, body=b).stage_time
     small = measure.rapid_start(np.radians(90), length=0.15, dt=0.001, settle=0.5, body=body_of(0.15))
     rep.add(f"{label} escape 90°: stages 1 + 2 at L = 0.3 m (ms)", t3 * 1e3, 30, 120, "Webb 1978: 42 ms, Chromis")
@@ -121,9 +131,9 @@ def main() -> None:
     rep = Report()
 
     steady(rep, "default", lambda L: Body(length=L))
-    steady(rep, "Lighthill", case_body)
+    steady(rep, "Lighthill", lighthill_body)
     for label, body_of in (("default", lambda L, mode="carangiform": Body(length=L, propulsion=mode)),
-                           ("Lighthill", lambda L, mode="carangiform": case_body(L, propulsion=mode))):
+                           ("Lighthill", lambda L, mode="carangiform": lighthill_body(L, propulsion=mode))):
         manoeuvres(rep, label, body_of)
     outside = [row["figure"] for row in rep.rows if not row["inside"]]
     print(f"{len(rep.rows)} figures, {len(outside)} outside their biology")

@@ -8,7 +8,7 @@ import pytest
 from school import measure
 from school.commands import RAPID_START, STEADY, TURN
 from school.simulation import Simulation
-from school.species import Body
+from school.species import Body, RapidStartShape, lighthill_body
 
 FLEX = np.radians(Body().flexibility)
 
@@ -27,6 +27,19 @@ def test_fast_turn_radius():
     minimum radius of curvature between 0.1 and 1 L."""
     r = measure.turn(np.radians(90), frequency=6.0, strength=1.0)
     assert 0.1 <= r.min_radius / 0.3 <= 1.0
+
+
+@pytest.mark.parametrize("length", [0.1, 0.5])
+def test_lighthill_fast_turn_radius(length):
+    """Webb 1983 (JEB 102:115: minimum radii 0.18 ± 0.02 L for trout, 0.11 ± 0.02 L for bass; issue 15 §4
+    asks 0.11–0.25 L): the Lighthill body's fast 90° turn from 6 Hz cruising has a minimum radius of
+    0.11–0.25 L at 0.1 and 0.5 m (its bend was chosen at 0.3 m), reaches 90° ± 10° and keeps the
+    flexibility limit; its beat-averaged turning rate is reported (Turn.peak_turn_rate) and positive."""
+    r = measure.turn(np.radians(90), frequency=6.0, length=length, dt=0.001 if length < 0.2 else 0.002,
+                     body=lighthill_body(length))
+    assert 0.11 <= r.min_radius / length <= 0.25, r.min_radius / length
+    assert abs(np.degrees(r.heading_change) - 90.0) <= 10.0
+    assert r.max_joint <= FLEX + 1e-12 and r.peak_turn_rate > 0.0
 
 
 def test_weak_turn_is_gentler():
@@ -75,6 +88,69 @@ def test_no_impulse_cap_in_any_escape(escapes):
     school.dynamics never acts in a rapid start of 30–180° at dt = 2 ms (it did in
     8–46 steps of each before)."""
     assert {a: r.capped for a, r in escapes.items()} == {a: 0 for a in escapes}
+
+
+@pytest.mark.parametrize("which", ["default", "lighthill"])
+def test_escape_peak_acceleration_agrees_across_steps(which):
+    """Issue 15 §1: the peak acceleration of a 90° C-start (L = 0.3 m, Harper & Blake 1990's figure) at
+    dt = 2 ms is within 10 % of that at dt = 0.5 ms, for the default body with the smootherstep rapid
+    start and for the Lighthill body (whose trailing-edge term's skew damping is implicit). With the
+    smoothstep the ratio is 0.86: the shape's acceleration jumps between stages 1 and 2."""
+    body = (Body(rapid_start=RapidStartShape(profile="smootherstep")) if which == "default"
+            else lighthill_body(0.3))
+    coarse, fine = (measure.rapid_start(np.radians(90), dt=dt, settle=0.3, body=body) for dt in (0.002, 0.0005))
+    assert coarse.peak_acceleration == pytest.approx(fine.peak_acceleration, rel=0.10)
+
+
+@pytest.fixture(scope="module")
+def lighthill_escapes():
+    """90° and 180° escapes of the Lighthill body at 0.1 and 0.5 m (dt = 1 ms), keyed (L, angle)."""
+    return {(L, a): measure.rapid_start(np.radians(a), length=L, dt=0.001, body=lighthill_body(L))
+            for L in (0.1, 0.5) for a in (90, 180)}
+
+
+def test_lighthill_escape_acceleration_and_speed(lighthill_escapes):
+    """Harper & Blake 1990 (JEB 150:321: peak accelerations of trout and pike up to 244.9 m/s², from 22.7
+    in Webb 1978) and Domenici et al. 2004 (7–21 BL/s): the Lighthill body's 90° and 180° escapes at 0.1
+    and 0.5 m peak at 23–245 m/s² and swim 7–21 BL/s 0.2 s after the command, without the impulse guard."""
+    for (L, a), r in lighthill_escapes.items():
+        assert 23.0 <= r.peak_acceleration <= 245.0, (L, a, r.peak_acceleration)
+        assert 7.0 <= r.speed_at / L <= 21.0, (L, a, r.speed_at / L)
+        assert r.capped == 0 and r.max_joint <= FLEX + 1e-12
+
+
+def test_lighthill_escape_acceleration_does_not_fall_as_one_over_length(lighthill_escapes):
+    """Webb 1978 (JEB 74:211: stage durations a linear function of length, acceleration rates not a
+    function of size): with the stages linear in L about 0.3 m, the 90° escape's peak acceleration at
+    0.1 m is within a factor 2 of that at 0.5 m (with durations ∝ L it was 3.8 times)."""
+    ratio = lighthill_escapes[(0.1, 90)].peak_acceleration / lighthill_escapes[(0.5, 90)].peak_acceleration
+    assert 0.5 <= ratio <= 2.0, ratio
+
+
+def test_stage_durations_are_linear_in_length():
+    """Webb 1978 (JEB 74:211: the durations of the kinematic stages are a linear function of length):
+    stages 1 + 2 last stage_time·(L + time_offset); measured from the controller's stages, a 0.15 m
+    Lighthill body (offset 0.3 m) takes (0.15 + 0.3)/(0.3 + 0.3) = 0.75 of a 0.3 m one's time."""
+    body = lighthill_body(0.3)
+    t1, t2 = body.rapid_start.stage_times(0.15)
+    assert (t1, t2) == pytest.approx((0.0625 * 0.45, 0.125 * 0.45))
+    big = measure.rapid_start(np.radians(90), dt=0.0005, settle=0.5, body=body).stage_time
+    small = measure.rapid_start(np.radians(90), length=0.15, dt=0.0005, settle=0.5, body=lighthill_body(0.15))
+    assert small.stage_time / big == pytest.approx(0.75, rel=0.02)
+
+
+def test_smootherstep_ramps_have_continuous_acceleration():
+    """Issue 15 §1: the smootherstep ramp 6x⁵ − 15x⁴ + 10x³ has zero rate and acceleration at both ends,
+    so a stage starts with the acceleration the last one ended with (the smoothstep's jumps by ±6)."""
+    from school.controllers import _ramp_share
+
+    h = 1e-4
+    x = np.array([0.0, h, 2 * h, 1 - 2 * h, 1 - h, 1.0])
+    for c2, accel in ((True, 0.0), (False, 6.0)):
+        y = np.array([_ramp_share(v, c2) for v in x])
+        assert y[0] == 0.0 and y[-1] == 1.0
+        assert abs((y[2] - 2 * y[1] + y[0]) / h**2) == pytest.approx(accel, abs=1e-2)
+        assert abs((y[5] - 2 * y[4] + y[3]) / h**2) == pytest.approx(accel, abs=1e-2)
 
 
 def test_impulse_guard_counts_its_activations():

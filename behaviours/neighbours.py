@@ -27,7 +27,7 @@ from typing import Optional
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["NeighbourList", "neighbours", "brute_force", "morton_order"]
+__all__ = ["NeighbourList", "neighbours", "brute_force", "morton_order", "nearest_other", "bounds"]
 
 
 @dataclass
@@ -186,14 +186,44 @@ def _query(qry, srt, heading, r2, cos_half, use_fov, self_index, lo, cell, dims,
             dist2[i, s] = np.inf
 
 
+@njit(cache=True)
+def _bounds(a, lo, hi):
+    """Per-axis min and max of ``a`` (M, 3) into ``lo``, ``hi`` (3,), in one pass (numpy's
+    ``min(axis=0)``/``max(axis=0)`` take two, each slower); a NaN propagates as there."""
+    for d in range(3):
+        lo[d] = np.inf
+        hi[d] = -np.inf
+    nan = np.zeros(3, np.bool_)
+    for i in range(a.shape[0]):
+        for d in range(3):
+            x = a[i, d]
+            if x < lo[d]:
+                lo[d] = x
+            if x > hi[d]:
+                hi[d] = x
+            if x != x:
+                nan[d] = True
+    for d in range(3):
+        if nan[d]:
+            lo[d] = np.nan
+            hi[d] = np.nan
+
+
+def bounds(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-axis minimum and maximum (3,), (3,) of points ``a`` (M ≥ 1, 3): ``a.min(axis=0), a.max(axis=0)``."""
+    lo, hi = np.empty(3), np.empty(3)
+    _bounds(np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3), lo, hi)
+    return lo, hi
+
+
 def grid(src: np.ndarray, radius: float, per_point: int = 4):
     """Origin (3,), cell size (≥ ``radius``) and cell counts (3,) int64 covering ``src`` (M, 3).
 
     The cell is raised while the box would need more than ``per_point·M + 64`` cells, so memory
     stays O(M) for sparse or elongated clouds.
     """
-    lo = src.min(axis=0)
-    ext = src.max(axis=0) - lo
+    lo, hi = bounds(src)
+    ext = hi - lo
     # a hair above the radius so rounding never puts a neighbour two cells away
     cell = float(radius) * (1.0 + 1e-9)
     max_cells = per_point * src.shape[0] + 64
@@ -269,7 +299,10 @@ def neighbours(
         return NeighbourList(np.full((n, k_cap), -1, np.int64), total, np.full((n, k_cap), np.inf), k_cap)
     # no two points are farther apart than their bounding box's diagonal: a radius beyond it finds
     # nothing more, only makes the cells coarser and r² overflow
-    lo, hi = np.minimum(qry.min(axis=0), src.min(axis=0)), np.maximum(qry.max(axis=0), src.max(axis=0))
+    lo, hi = bounds(qry)
+    if not same:
+        slo, shi = bounds(src)
+        lo, hi = np.minimum(lo, slo), np.maximum(hi, shi)
     span = float(np.sqrt(np.sum((hi - lo) ** 2)))
     if span > 0.0:
         radius = min(float(radius), span * (1.0 + 1e-6))
@@ -317,7 +350,8 @@ def _k_nearest(qry, src, hd, radius, cos_half, use_fov, self_index, k, fov, mort
     twice that for the queries that found fewer, and so on up to the full radius."""
     n = qry.shape[0]
     total = np.zeros(n, np.int64)
-    ext = np.maximum(src.max(axis=0) - src.min(axis=0), 1e-9)
+    slo, shi = bounds(src)
+    ext = np.maximum(shi - slo, 1e-9)
     visible = max((1.0 - np.cos(np.radians(0.5 * fov))) / 2.0, 1e-3)
     density = src.shape[0] / float(np.prod(ext))
     r = min(radius, (3.0 * 2.0 * k / (4.0 * np.pi * density * visible)) ** (1.0 / 3.0))
@@ -331,6 +365,78 @@ def _k_nearest(qry, src, hd, radius, cos_half, use_fov, self_index, k, fov, mort
         index[short], dist2[short], total[short] = i2, d2, t2
         short = short[t2 < k]
     return NeighbourList(index, np.minimum(total, k), dist2, k)
+
+
+@njit(cache=True, parallel=True)
+def _nearest_other(src, focal, lo, cell, dims, start, order, r2, out):
+    """Smallest squared distance (m²) from each source ``focal[m]`` to any other source within ``r2``
+    (``inf``: none), into ``out`` (M,). Cells are searched in shells of growing Chebyshev radius s
+    around the query's cell; after shell s every source not yet seen is at least s·cell away, so
+    the search stops once the best found is nearer than that, or that is beyond ``r2``."""
+    smax = max(dims[0], max(dims[1], dims[2]))
+    for m in prange(focal.shape[0]):
+        i = focal[m]
+        qx = src[i, 0]
+        qy = src[i, 1]
+        qz = src[i, 2]
+        cx = min(max(int((qx - lo[0]) / cell), 0), dims[0] - 1)
+        cy = min(max(int((qy - lo[1]) / cell), 0), dims[1] - 1)
+        cz = min(max(int((qz - lo[2]) / cell), 0), dims[2] - 1)
+        best = np.inf
+        for s in range(smax + 1):
+            for ax in range(max(cx - s, 0), min(cx + s + 1, dims[0])):
+                for ay in range(max(cy - s, 0), min(cy + s + 1, dims[1])):
+                    # only the shell's cells: the inner block was searched already
+                    edge = abs(ax - cx) == s or abs(ay - cy) == s
+                    az = max(cz - s, 0)
+                    while az < min(cz + s + 1, dims[2]):
+                        if not edge and abs(az - cz) != s:
+                            az = cz + s  # jump over the inner block to the far face
+                            continue
+                        c = (ax * dims[1] + ay) * dims[2] + az
+                        for p in range(start[c], start[c + 1]):
+                            j = order[p]
+                            if j == i:
+                                continue
+                            dx = src[j, 0] - qx
+                            dy = src[j, 1] - qy
+                            dz = src[j, 2] - qz
+                            d2 = dx * dx + dy * dy + dz * dz
+                            if d2 < best:
+                                best = d2
+                        az += 1
+            reach = (s - 1e-6) * cell  # a hair short: a point rounding put one cell off is still seen
+            if s > 0 and (best < reach * reach or reach * reach > r2):
+                break
+        out[m] = best if best <= r2 else np.inf
+
+
+def nearest_other(position: np.ndarray, focal: np.ndarray, radius: float) -> np.ndarray:
+    """Squared distance (M,) m² from each point ``focal`` (M,) int of ``position`` (N, 3) m to its
+    nearest other point, ``inf`` when none lies within ``radius`` m.
+
+    The same numbers as ``neighbours(position[focal], radius, k_nearest=2, sources=position).dist2[:, 1]``
+    (the point itself comes first there, at 0), from one cell list of about two points per cell, searched
+    outward from each focal point until nothing nearer can be left: the per-frame nnd observable of a
+    large school (:func:`school.analysis.frame.nnd`).
+    """
+    src = np.ascontiguousarray(position, dtype=np.float64).reshape(-1, 3)
+    focal = np.ascontiguousarray(focal, dtype=np.int64)
+    out = np.full(focal.shape[0], np.inf)
+    if src.shape[0] < 2 or focal.shape[0] == 0 or not radius > 0:
+        return out
+    lo, hi = bounds(src)
+    span = float(np.sqrt(np.sum((hi - lo) ** 2)))
+    if span > 0.0:  # as neighbours() caps it
+        radius = min(float(radius), span * (1.0 + 1e-6))
+    ext = np.maximum(hi - lo, 1e-12 * max(span, 1e-300))
+    cell = float(np.cbrt(2.0 * float(np.prod(ext)) / src.shape[0]))  # about two points per cell
+    if not cell > 0.0:  # a flat or linear cloud: the box has no volume
+        cell = max(span, 1e-300) / np.cbrt(src.shape[0])
+    glo, gcell, dims = grid(src, cell)
+    start, order = build_cells(src, glo, gcell, dims)
+    _nearest_other(src, focal, glo, gcell, dims, start, order, float(radius) * float(radius), out)
+    return out
 
 
 def brute_force(

@@ -16,6 +16,7 @@ import (:mod:`school.tracks`), so that both files hold the same numbers for the 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 NAMES = ("polarization", "rotation", "nnd", "speed", "alive")
@@ -89,8 +90,16 @@ def nnd(position: np.ndarray, length: np.ndarray) -> float:
     """
     if position.shape[0] < 2:
         return float("nan")
-    focal, d, _ = nearest(position, 1)
-    return float(np.mean(d[:, 0] / length[focal]))
+    if position.shape[0] <= NND_SAMPLE:
+        focal, d, _ = nearest(position, 1)
+        return float(np.mean(d[:, 0] / length[focal]))
+    from behaviours.neighbours import bounds, nearest_other
+
+    # nearest()'s numbers from one cell list and no k-nearest passes (tests/test_observables_fast.py)
+    focal = sample(position.shape[0])
+    lo, hi = bounds(position)
+    reach = float((hi - lo).max()) + 1e-9
+    return float(np.mean(np.sqrt(nearest_other(position, focal, reach)) / length[focal]))
 
 
 def mean_speed(velocity: np.ndarray) -> float:
@@ -107,6 +116,63 @@ def spread(position: np.ndarray, length: np.ndarray) -> float:
     return float(np.sqrt(np.einsum("ij,ij->i", r, r).mean()) / np.mean(length))
 
 
+@njit(cache=True, inline="always")
+def _unit3(x, y, z):
+    """:func:`unit` of one row, with its arithmetic (zero and NaN rows give 0)."""
+    n = np.sqrt(x * x + y * y + z * z)
+    if n > 0.0:
+        return x / n, y / n, z / n
+    return 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _order_sums(position, direction, alive, rotation, out):
+    """The sums behind O_p and O_r of the fish with ``alive`` set, in one serial pass each and no
+    temporaries: out[0:3] = Σ û_i, and with ``rotation`` out[3:6] = Σ û_i × r̂_i (r from the live fish's
+    centroid; else 0); returns the count. Rows are added in index order, as numpy's ``sum(axis=0)`` over the live rows adds
+    them, so the numbers are :func:`polarization`'s and :func:`rotation`'s (tested)."""
+    n = 0
+    cx, cy, cz = 0.0, 0.0, 0.0
+    for i in range(position.shape[0]):
+        if alive[i]:
+            if rotation:
+                cx += position[i, 0]
+                cy += position[i, 1]
+                cz += position[i, 2]
+            n += 1
+    if n == 0:
+        return 0
+    cx, cy, cz = cx / n, cy / n, cz / n
+    for k in range(6):
+        out[k] = 0.0
+    for i in range(position.shape[0]):
+        if not alive[i]:
+            continue
+        ax, ay, az = _unit3(direction[i, 0], direction[i, 1], direction[i, 2])
+        out[0] += ax
+        out[1] += ay
+        out[2] += az
+        if not rotation:
+            continue
+        bx, by, bz = _unit3(position[i, 0] - cx, position[i, 1] - cy, position[i, 2] - cz)
+        out[3] += ay * bz - az * by  # np.cross's expressions
+        out[4] += az * bx - ax * bz
+        out[5] += ax * by - ay * bx
+    return n
+
+
+@njit(cache=True)
+def _live_speeds(velocity, alive, out):
+    """‖v_i‖ of the fish with ``alive`` set, in order, into ``out``; returns their count."""
+    n = 0
+    for i in range(velocity.shape[0]):
+        if alive[i]:
+            out[n] = np.sqrt(velocity[i, 0] * velocity[i, 0] + velocity[i, 1] * velocity[i, 1]
+                             + velocity[i, 2] * velocity[i, 2])
+            n += 1
+    return n
+
+
 def observe(group, direction: str = "heading") -> dict[str, float]:
     """Every observable of :data:`NAMES` of one group (duck-typed: ``position``, ``velocity``,
     ``heading``, ``length``, ``alive``). ``direction`` picks u_i: the body ``heading`` (smooth for
@@ -118,24 +184,34 @@ def recorders(direction: str = "heading") -> dict:
     """``{name: f(group) -> float}`` for every observable of :data:`NAMES`, over the fish whose
     ``alive`` is set, as a run recorder takes them (one call per frame and species)."""
 
-    def live(g):
-        a = np.asarray(g.alive, bool)
-        u = np.asarray(g.heading if direction == "heading" else g.velocity)[a]
-        return a, u
+    # one pass per measure over the whole arrays, no copies of the live rows: a frame of a million
+    # fish is a recorder's hot path; the numbers are the functions' above (tests/test_observables_fast.py)
+    def sums(g, rotation):
+        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)  # noqa: E731
+        out = np.empty(6)
+        n = _order_sums(f64(g.position), f64(g.heading if direction == "heading" else g.velocity),
+                        np.ascontiguousarray(g.alive, dtype=np.bool_), rotation, out)
+        return out, n
 
     def pol(g):
-        return polarization(live(g)[1])
+        out, n = sums(g, False)
+        return float(np.linalg.norm(out[:3]) / n) if n else float("nan")
 
     def rot(g):
-        a, u = live(g)
-        return rotation(np.asarray(g.position)[a], u)
+        out, n = sums(g, True)
+        return float(np.linalg.norm(out[3:]) / n) if n else float("nan")
 
     def near(g):
         a = np.asarray(g.alive, bool)
+        if a.all():  # the same arrays as the compressed ones, uncopied
+            return nnd(np.asarray(g.position), np.asarray(g.length))
         return nnd(np.asarray(g.position)[a], np.asarray(g.length)[a])
 
     def speed(g):
-        return mean_speed(np.asarray(g.velocity)[np.asarray(g.alive, bool)])
+        v = np.ascontiguousarray(g.velocity, dtype=np.float64).reshape(-1, 3)
+        buf = np.empty(v.shape[0])
+        n = _live_speeds(v, np.ascontiguousarray(g.alive, dtype=np.bool_), buf)
+        return float(buf[:n].mean()) if n else float("nan")
 
     def alive(g):
         return float(np.count_nonzero(g.alive))

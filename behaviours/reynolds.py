@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rules import RULES, RuleContext
+from .rules import RULES, RuleContext, prioritised_sum_kernel
 
 __all__ = ["prioritised_sum", "rule_order", "reynolds_steering"]
 
@@ -39,12 +39,10 @@ def prioritised_sum(requests: np.ndarray, budget: np.ndarray) -> np.ndarray:
     >>> prioritised_sum(a, np.array([5.0])).tolist()
     [[3.0, 2.0, 0.0]]
     """
-    mag = np.sqrt(np.einsum("rni,rni->rn", requests, requests))
-    before = np.cumsum(mag, axis=0) - mag
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c = np.clip((budget[None, :] - before) / mag, 0.0, 1.0)
-    c[mag == 0.0] = 0.0
-    return np.einsum("rn,rni->ni", c, requests)
+    out = np.empty(requests.shape[1:])
+    prioritised_sum_kernel(np.ascontiguousarray(requests, dtype=np.float64),
+                           np.ascontiguousarray(np.broadcast_to(budget, requests.shape[1:2]), dtype=np.float64), out)
+    return out
 
 
 def rule_order(names=None) -> list[str]:

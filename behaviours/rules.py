@@ -31,7 +31,7 @@ __all__ = [
     "clearance_kernel", "clearance_push", "separation_kernel", "alignment_kernel", "cohesion_kernel", "flee_kernel",
     "perceived_threat", "cascade_kernel",
     "sphere_kernel", "mesh_kernel", "wall_kernel", "containment_kernel", "mesh_containment_kernel", "goal_kernel",
-    "wander_update", "cruise_kernel",
+    "wander_update", "cruise_kernel", "prioritised_sum_kernel",
 ]
 
 
@@ -613,6 +613,39 @@ def cruise_kernel(vel, heading, cruise, weight, out):
         out[i, 0] += g * heading[i, 0]
         out[i, 1] += g * heading[i, 1]
         out[i, 2] += g * heading[i, 2]
+
+
+# --------------------------------------------------------------------------- arbitration of requests
+
+@njit(cache=True, parallel=True)
+def prioritised_sum_kernel(requests, budget, out):
+    """Reynolds' prioritised allocation (behaviours.reynolds.prioritised_sum) per fish in one pass:
+    out[n] = Σ_r c_r·a_r, c_r = clip((budget[n] − Σ_{q<r}|a_q|)/|a_r|, 0, 1), 0 for a zero request.
+
+    requests (R, N, 3) m/s, highest priority first; budget (N,) m/s; out (N, 3) m/s, written.
+    The arithmetic is the whole-array version's, term for term, so the numbers are too: the running
+    sum minus the request (numpy's ``cumsum − mag``), and |a|² added as numpy's einsum adds a row
+    of three here, (x² + z²) + y² (tests/test_rules_fast.py compares it with the einsum form).
+    """
+    for n in prange(requests.shape[1]):
+        run = 0.0
+        ox = 0.0
+        oy = 0.0
+        oz = 0.0
+        for r in range(requests.shape[0]):
+            x = requests[r, n, 0]
+            y = requests[r, n, 1]
+            z = requests[r, n, 2]
+            m = np.sqrt((x * x + z * z) + y * y)
+            run += m
+            before = run - m
+            c = 0.0 if m == 0.0 else min(max((budget[n] - before) / m, 0.0), 1.0)
+            ox += c * x
+            oy += c * y
+            oz += c * z
+        out[n, 0] = ox
+        out[n, 1] = oy
+        out[n, 2] = oz
 
 
 # --------------------------------------------------------------------------- registry

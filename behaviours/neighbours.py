@@ -114,9 +114,22 @@ def morton_order(qry: np.ndarray, lo: np.ndarray, cell: float) -> np.ndarray:
     return np.argsort(keys, kind="stable")
 
 
+@njit(cache=True, inline="always")
+def _off(k):
+    """The k-th stencil offset, centre first: 0, −1, +1, −2, +2, …"""
+    return ((k + 1) >> 1) * (1 - 2 * (k & 1))
+
+
+@njit(cache=True, inline="always")
+def _gap(q, c0, cell):
+    """Distance (≥ 0) from coordinate q to the slab [c0, c0 + cell], less a hair (1e-7 cell) so that
+    a point rounding put in the slab is never nearer than it says."""
+    return max(c0 - q, q - (c0 + cell), 0.0) - 1e-7 * cell
+
+
 @njit(cache=True, parallel=True)
 def _query(qry, srt, heading, r2, cos_half, use_fov, self_index, lo, cell, dims, start, order, k_cap, index, dist2,
-           total, qorder):
+           total, qorder, reach, nearest):
     """Fill rows of ``index``/``dist2`` (sorted, capacity ``k_cap``) and ``total``.
 
     ``srt`` holds the sources in cell order (``srt[p] = src[order[p]]``) so
@@ -126,8 +139,15 @@ def _query(qry, srt, heading, r2, cos_half, use_fov, self_index, lo, cell, dims,
     is computed alone, so the order changes no result. ``total[i]`` counts every visible source within the radius,
     also those that did not fit, so the caller can detect overflow. ``self_index[i]`` is
     the query's own source index (−1: none), never its own neighbour.
+
+    The cells within ``reach`` cells of the query's are visited centre first, and a cell wholly
+    beyond the radius is skipped. With ``nearest`` (k-nearest mode) a full row also skips every
+    source, and cell, beyond its k-th distance, which no longer enters it; ``total`` then counts
+    only up to the row's fill, which is all that mode reads of it (``total < k``). A row's sources,
+    and so the row, are the same whatever is skipped: its keys (d², index) are distinct.
     """
     n = qry.shape[0]
+    side = 2 * reach + 1
     for ii in prange(n):
         i = qorder[ii]
         qx = qry[i, 0]
@@ -143,14 +163,33 @@ def _query(qry, srt, heading, r2, cos_half, use_fov, self_index, lo, cell, dims,
         kept = 0
         tot = 0
         me = self_index[i]
-        if (fx >= -1.0 and fx <= dims[0] and fy >= -1.0 and fy <= dims[1]
-                and fz >= -1.0 and fz <= dims[2]):
+        if (fx >= -reach and fx <= dims[0] - 1 + reach and fy >= -reach and fy <= dims[1] - 1 + reach
+                and fz >= -reach and fz <= dims[2] - 1 + reach):
             cx = int(fx)
             cy = int(fy)
             cz = int(fz)
-            for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-                for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-                    for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+            for kx in range(side):
+                ax = cx + _off(kx)
+                if ax < 0 or ax >= dims[0]:
+                    continue
+                gx = _gap(qx, lo[0] + ax * cell, cell)
+                gx2 = gx * gx if gx > 0.0 else 0.0
+                for ky in range(side):
+                    ay = cy + _off(ky)
+                    if ay < 0 or ay >= dims[1]:
+                        continue
+                    gy = _gap(qy, lo[1] + ay * cell, cell)
+                    gxy2 = gx2 + (gy * gy if gy > 0.0 else 0.0)
+                    for kz in range(side):
+                        az = cz + _off(kz)
+                        if az < 0 or az >= dims[2]:
+                            continue
+                        gz = _gap(qz, lo[2] + az * cell, cell)
+                        bound = r2
+                        if nearest and kept == k_cap:
+                            bound = min(bound, dist2[i, k_cap - 1])
+                        if gxy2 + (gz * gz if gz > 0.0 else 0.0) > bound * (1.0 + 1e-9):
+                            continue  # every source of the cell is beyond the bound
                         c = (ax * dims[1] + ay) * dims[2] + az
                         for p in range(start[c], start[c + 1]):
                             j = order[p]
@@ -162,6 +201,8 @@ def _query(qry, srt, heading, r2, cos_half, use_fov, self_index, lo, cell, dims,
                             d2 = dx * dx + dy * dy + dz * dz
                             if d2 > r2:
                                 continue
+                            if nearest and kept == k_cap and d2 > dist2[i, k_cap - 1]:
+                                continue  # cannot enter the full row
                             if use_fov:
                                 if hx * dx + hy * dy + hz * dz < cos_half * np.sqrt(d2):
                                     continue
@@ -322,10 +363,11 @@ def neighbours(
 
 
 def _cells(src, radius):
-    """The cell list of ``src`` for searches within ``radius``: (lo, cell, dims, start, order, srt)."""
+    """The cell list of ``src`` for searches within ``radius``: (lo, cell, dims, start, order, srt, reach),
+    ``reach`` the cells a search must look each way (1: cells are at least the radius)."""
     lo, cell, dims = grid(src, radius)
     start, order = build_cells(src, lo, cell, dims)
-    return lo, cell, dims, start, order, src[order]
+    return lo, cell, dims, start, order, src[order], max(1, int(np.ceil(radius / cell)))
 
 
 # Below this many queries they are visited as given: measured here, 100k queries gained nothing from the
@@ -333,14 +375,14 @@ def _cells(src, radius):
 MORTON_MIN = 1 << 17
 
 
-def _search(qry, cells, hd, r2, cos_half, use_fov, self_index, k_cap, total, ordered=True):
-    lo, cell, dims, start, order, srt = cells
+def _search(qry, cells, hd, r2, cos_half, use_fov, self_index, k_cap, total, ordered=True, nearest=False):
+    lo, cell, dims, start, order, srt, reach = cells
     n = qry.shape[0]
     index = np.empty((n, k_cap), np.int64)
     dist2 = np.empty((n, k_cap), np.float64)
     qorder = morton_order(qry, lo, cell) if ordered and n >= MORTON_MIN else np.arange(n, dtype=np.int64)
     _query(qry, srt, hd, r2, cos_half, use_fov, self_index, lo, cell, dims, start, order, k_cap, index, dist2, total,
-           qorder)
+           qorder, reach, nearest)
     return index, dist2
 
 
@@ -355,13 +397,14 @@ def _k_nearest(qry, src, hd, radius, cos_half, use_fov, self_index, k, fov, mort
     visible = max((1.0 - np.cos(np.radians(0.5 * fov))) / 2.0, 1e-3)
     density = src.shape[0] / float(np.prod(ext))
     r = min(radius, (3.0 * 2.0 * k / (4.0 * np.pi * density * visible)) ** (1.0 / 3.0))
-    index, dist2 = _search(qry, _cells(src, r), hd, r * r, cos_half, use_fov, self_index, k, total, morton)
+    index, dist2 = _search(qry, _cells(src, r), hd, r * r, cos_half, use_fov, self_index, k, total, morton,
+                           True)
     short = np.flatnonzero(total < k)
     while short.size and r < radius:
         r = min(radius, 2.0 * r)
         t2 = np.zeros(short.size, np.int64)
-        i2, d2 = _search(qry[short], _cells(src, r), hd[short], r * r, cos_half, use_fov, self_index[short], k, t2,
-                         morton)
+        i2, d2 = _search(qry[short], _cells(src, r), hd[short], r * r, cos_half, use_fov,
+                         self_index[short], k, t2, morton, True)
         index[short], dist2[short], total[short] = i2, d2, t2
         short = short[t2 < k]
     return NeighbourList(index, np.minimum(total, k), dist2, k)

@@ -107,13 +107,18 @@ def _target(i, yaw, escaping, esc_timer, esc_target, speed, turn_target, cmd, ba
 
 
 @njit(cache=True, inline="always")
-def _great_circle_turn(hx, hy, hz, ty, tp, lim):
+def _great_circle_turn(hx, hy, hz, ty, tp, lim, ca, sa):
     """Turn the unit heading (hx, hy, hz) toward yaw ty, pitch tp (rad) by at most lim rad
-    along a great circle; returns the new unit heading and the angle that was left (rad)."""
-    cp = np.cos(tp)
+    along a great circle (ca, sa: cos and sin of lim); returns the new unit heading and the
+    angle that was left (rad)."""
+    if tp == 0.0:  # level: cos 0 = 1 and sin ±0 = ±0 exactly, two libm calls saved
+        cp = 1.0
+        tz = tp
+    else:
+        cp = np.cos(tp)
+        tz = np.sin(tp)
     tx = cp * np.cos(ty)
     tyv = cp * np.sin(ty)
-    tz = np.sin(tp)
     c = min(max(hx * tx + hy * tyv + hz * tz, -1.0), 1.0)
     ang = np.arccos(c)
     if ang <= lim:
@@ -128,8 +133,6 @@ def _great_circle_turn(hx, hy, hz, ty, tp, lim):
             pn = np.sqrt(px * px + py * py)
             if pn < 1e-12:
                 px, py, pz, pn = 1.0, 0.0, 0.0, 1.0
-        ca = np.cos(lim)
-        sa = np.sin(lim)
         nx = ca * hx + sa * px / pn
         ny = ca * hy + sa * py / pn
         nz = ca * hz + sa * pz / pn
@@ -169,6 +172,13 @@ def _step(s, cmd, k, dt):
     turn_target = s.turn_target
     event_kind = s.event_kind
     event_value = s.event_value
+    # the step's two turning limits and their cos and sin, once rather than per agent
+    lim_turn = k.turn_rate * dt
+    lim_esc = k.escape_turn_rate * dt
+    c_turn = np.cos(lim_turn)
+    s_turn = np.sin(lim_turn)
+    c_esc = np.cos(lim_esc)
+    s_esc = np.sin(lim_esc)
     for i in prange(pos.shape[0]):
         event_kind[i] = EVENT_NONE
         event_value[i] = 0.0
@@ -186,7 +196,12 @@ def _step(s, cmd, k, dt):
         ty, tp, r, vt = _target(i, yaw, escaping, esc_timer, esc_target, speed, turn_target, cmd, base,
                                 s.length[i], k, dt)
         lim = r * dt
-        nx, ny, nz, ang = _great_circle_turn(heading[i, 0], heading[i, 1], heading[i, 2], ty, tp, lim)
+        if escaping:
+            nx, ny, nz, ang = _great_circle_turn(heading[i, 0], heading[i, 1], heading[i, 2], ty, tp, lim_esc, c_esc,
+                                                 s_esc)
+        else:
+            nx, ny, nz, ang = _great_circle_turn(heading[i, 0], heading[i, 1], heading[i, 2], ty, tp, lim_turn, c_turn,
+                                                 s_turn)
         if not escaping:
             speed[i] += (vt - speed[i]) * min(1.0, dt / k.speed_time)
         _move(pos[i], vel[i], heading[i], speed[i], nx, ny, nz, dt)
@@ -285,7 +300,7 @@ class PointGroup:
 
     def _derive(self) -> None:
         """Yaw from the heading; the backbone is drawn when next read."""
-        self.yaw[:] = np.arctan2(self.heading[:, 1], self.heading[:, 0])
+        np.arctan2(self.heading[:, 1], self.heading[:, 0], out=self.yaw)  # numpy's arctan2, no temporary
         self._backbone_stale = True
 
     @property

@@ -15,7 +15,7 @@ def _school(rng, n, kind):
     if kind == "flat":
         pos[:, 2] = 0.0
     elif kind == "lattice":  # many exact distance ties and duplicated points
-        pos = np.round(pos / pos.std()) * 0.5
+        pos = np.round(pos / max(float(pos.std()) if n else 1.0, 1e-12)) * 0.5
     elif kind == "cluster":  # most fish on one point, one far away: empty cells between
         pos[: n // 2] = pos[0]
         pos[-1] = [1e3, 1e3, 1e3]

@@ -37,7 +37,7 @@ from typing import Any, Sequence
 import h5py
 import numpy as np
 
-from numba import njit
+from numba import njit, prange
 
 from .. import __version__, threads
 from ..errors import NonFiniteStateError, WriteError, os_reason
@@ -162,6 +162,19 @@ def _within(a, limit):
     return True
 
 
+@njit(cache=True, parallel=True)
+def _cast_within(src, dst, limit):
+    """dst[:] = float32(src) for flat arrays, and whether every |x| <= limit (a NaN is not): the frame's
+    copy into its float32 buffer and its range check in one pass, no temporary."""
+    bad = 0
+    for k in prange(src.shape[0]):
+        x = src[k]
+        dst[k] = np.float32(x)
+        if not abs(x) <= limit:
+            bad += 1
+    return bad == 0
+
+
 def _check_float32(name: str, time: float, vals: dict) -> None:
     """Raise :class:`~school.errors.NonFiniteStateError` if a float element of a frame (float64,
     (N, ...)) would be NaN or inf once cast to the file's float32 (a finite float64 above 3.4e38 is)."""
@@ -180,15 +193,42 @@ class _Series:
         self.ds = datasets
         self.k = k
         self.buf = {n: np.empty((k,) + d.shape[1:], d.dtype) for n, d in datasets.items()}
+        self.rows = {n: d.shape[0] for n, d in datasets.items()}  # kept here: asking h5py costs ms in SWMR
         self.start = 0      # frame index of buf[0]; a multiple of k
         self.fill = 0       # frames in the buffer
         self.dirty = False  # frames in the buffer not yet on disk
+        self.staged = False  # the next frame is in the buffer already (stage), not yet counted
+
+    def _grow(self, n: str, end: int) -> None:
+        """Dataset ``n`` at least ``end`` frames long."""
+        if self.rows[n] < end:
+            self.ds[n].resize(end, axis=0)
+            self.rows[n] = end
+
+    def stage(self, values: dict[str, np.ndarray], limit: float) -> bool:
+        """Copy one frame into the buffer's next slot without counting it yet, each float element
+        checked to lie within ±``limit`` on the way (one pass); False if one does not (then the
+        slot is left unused: nothing of the frame counts)."""
+        i = self.fill
+        ok = True
+        for n, b in self.buf.items():
+            v = np.asarray(values[n])
+            if b.dtype == np.float32 and v.size == b[i].size:
+                ok &= _cast_within(np.ascontiguousarray(v, dtype=np.float64).reshape(-1), b[i].reshape(-1), limit)
+            else:  # numpy's assignment: broadcasting, or its error for a wrong shape
+                b[i] = v
+                if b.dtype == np.float32:
+                    ok &= _within(np.ascontiguousarray(v, dtype=np.float64).reshape(-1), limit)
+        self.staged = ok
+        return ok
 
     def _append(self, values: dict[str, np.ndarray]) -> bool:
-        """Buffer one frame; True when the chunk is full."""
+        """Buffer one frame (already there after :meth:`stage`); True when the chunk is full."""
         i = self.fill
-        for n, b in self.buf.items():
-            b[i] = values[n]
+        if not self.staged:
+            for n, b in self.buf.items():
+                b[i] = values[n]
+        self.staged = False
         self.fill += 1
         self.dirty = True
         return self.fill == self.k
@@ -204,8 +244,7 @@ class _Series:
             return
         end = self.start + self.fill
         for n, d in self.ds.items():
-            if d.shape[0] < end:
-                d.resize(end, axis=0)
+            self._grow(n, end)
             d[self.start:end] = self.buf[n][: self.fill]
         self.dirty = False
 
@@ -213,6 +252,7 @@ class _Series:
         """After copying ``n_frames`` frames into the datasets, hold the last partial chunk in the buffer."""
         self.start = (n_frames // self.k) * self.k
         self.fill = n_frames - self.start
+        self.rows = {n: d.shape[0] for n, d in self.ds.items()}
         for n, d in self.ds.items():
             if self.fill:
                 self.buf[n][: self.fill] = d[self.start:n_frames]
@@ -322,8 +362,7 @@ class _DirectSeries(_Series):
 
     def _write_chunks(self, start: int, end: int, jobs: dict) -> None:
         for n, d in self.ds.items():
-            if d.shape[0] < end:
-                d.resize(end, axis=0)
+            self._grow(n, end)
             for j, job in enumerate(jobs[n]):
                 offset = (start,) + ((j * self.part[n],) if d.ndim > 1 else ()) + (0,) * max(0, d.ndim - 2)
                 d.id.write_direct_chunk(offset, job.result())
@@ -638,8 +677,11 @@ class Recorder:
             The OS refused a write; the file is closed and keeps its flushed frames.
         """
         frames = [{el: getattr(g, el) for el in ELEMENTS} for g in groups]
-        for (sp, _, _), vals in zip(self._series, frames):  # checked whole, so no half frame is written
-            _check_float32(sp.name, time, vals)
+        for (sp, ser, _), vals in zip(self._series, frames):  # checked whole, so no half frame is written
+            if not ser.stage(vals, FLOAT32_MAX):  # copied into the float32 buffer and checked in one pass
+                for _, other, _ in self._series:
+                    other.staged = False
+                _check_float32(sp.name, time, vals)  # names the fish
         with self._writing():
             self._clock.put({"step": step, "time": time})
             for (sp, ser, oser), g, vals in zip(self._series, groups, frames):

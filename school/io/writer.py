@@ -37,7 +37,7 @@ from typing import Any, Sequence
 import h5py
 import numpy as np
 
-from numba import njit, prange
+from numba import njit
 
 from .. import __version__, threads
 from ..errors import NonFiniteStateError, WriteError, os_reason
@@ -162,12 +162,13 @@ def _within(a, limit):
     return True
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _cast_within(src, dst, limit):
     """dst[:] = float32(src) for flat arrays, and whether every |x| <= limit (a NaN is not): the frame's
-    copy into its float32 buffer and its range check in one pass, no temporary."""
+    copy into its float32 buffer and its range check in one pass, no temporary. Serial: on a loaded
+    machine a parallel region per element of a frame cost more than it saved at 10k fish."""
     bad = 0
-    for k in prange(src.shape[0]):
+    for k in range(src.shape[0]):
         x = src[k]
         dst[k] = np.float32(x)
         if not abs(x) <= limit:

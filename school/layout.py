@@ -50,16 +50,24 @@ def min_separation(sp: Species) -> float:
 
     Parallel fish (a fixed heading) need the body's extent (:func:`body_extent`: one body length
     and its rounded head and tail) along their axis and, for tail beats in any phase, the width
-    they sweep (:func:`abreast_width`) across it; fish facing random directions need twice the
-    reach from the centre of mass. Longest fish. Point agents facing one way keep one body length
-    (the spacing before the extent was counted).
+    they sweep (:func:`abreast_width`) across it. The layouts put fish at the centres of cells at
+    least this wide, so a heading along a world axis needs the larger of the two (a neighbour is
+    either in line, one extent ahead, or off the axis by a whole cell), and any other heading their
+    hypotenuse (two centres that close are either that far apart along the heading or that far
+    across it). Fish facing random directions need twice the reach from the centre of mass. Longest
+    fish. Point agents facing one way keep one body length (the spacing before the extent was
+    counted).
     """
     lmax = sp.length * (1.0 + sp.length_jitter)
     if sp.initial.heading == "random":
         return 2.0 * body_reach(sp) * lmax
     if sp.body != "swimmer":  # point agents keep one length: the seeded point-agent scenes of
         return lmax            # tests/test_predators.py depend on their start (their caps may touch)
-    return math.hypot(body_extent(sp) * lmax, abreast_width(sp))
+    along, across = body_extent(sp) * lmax, abreast_width(sp)
+    h = np.abs(np.asarray(sp.initial.heading, float))
+    if np.count_nonzero(h > 1e-12 * h.max()) == 1:
+        return max(along, across)
+    return math.hypot(along, across)
 
 
 def abreast_width(sp: Species) -> float:

@@ -85,3 +85,15 @@ def test_roofline_script_writes_its_json(tmp_path):
     row = r["threads"]["1"]
     assert set(row) == {"bandwidth_Bps", "flops_vector", "flops_scalar"} and min(row.values()) > 0
     assert "swimmer propulsion+integration" in out.stdout and "controllers" in out.stdout.split("against")[-1]
+
+
+@pytest.mark.parametrize("body", ["swimmer", "point"])
+def test_every_bench_scene_passes_the_layout_check(body):
+    """The bench's scenes (1k to 1M fish, the sizes `school bench` and docs/performance.md run) are valid
+    configs: the start layout holds their count without overlap. A stricter start spacing once made the
+    1k case fail inside `school bench` only."""
+    from school.bench import scene
+    from school.config import parse_config
+
+    for n in (1000, 10_000, 100_000, 1_000_000):
+        parse_config(scene(n, body), file="<bench>")

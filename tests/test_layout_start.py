@@ -25,28 +25,35 @@ def test_first_frame_of_the_shipped_scenes_has_no_overlap(name):
     assert o.count == 0 and o.depth == 0.0, (name, o)
 
 
-def _packed(layout: str, seed: int) -> dict:
+AXIS, OBLIQUE = [1, 0, 0], [1, 1, 0.3]
+
+
+def _packed(layout: str, seed: int, heading=AXIS) -> dict:
     """300 mackerel-profile fish (length jitter 10 %, 20 segments) in a box or sphere holding few more."""
-    ini = {"layout": layout, "center": [0, 0, 0], "heading": [1, 0, 0], "speed": 0.6}
+    ini = {"layout": layout, "center": [0, 0, 0], "heading": heading, "speed": 0.6}
     ini.update(size=[2.6, 2.6, 2.6]) if layout == "box" else ini.update(radius=1.75)
     return {"simulation": {"duration": 1.0, "dt": 0.002, "seed": seed},
             "species": [{"name": "mackerel", "body": "swimmer", "count": 300, "length": 0.3, "length_jitter": 0.1,
                          "segments": 20, "propulsion": "carangiform", "initial": ini}]}
 
 
+@pytest.mark.parametrize("heading", [AXIS, OBLIQUE], ids=["axis", "oblique"])
 @pytest.mark.parametrize("layout", ["box", "sphere"])
-def test_a_packed_random_layout_starts_without_overlap(layout):
-    """Filled to over 60 % of its cells, in six seeds: no two bodies overlap in the first frame. With cells of
+def test_a_packed_random_layout_starts_without_overlap(layout, heading):
+    """Filled to over half of its cells, in six seeds: no two bodies overlap in the first frame. With cells of
     one body length (the spacing before), the sphere of seed 0 started two fish end to end, their rounded
-    head and tail 5 mm inside each other."""
-    sp = parse_config(_packed(layout, 0)).species[0]
+    head and tail 5 mm inside each other. A heading along a world axis needs cells of the larger of the
+    extent and the abreast width; an oblique one (in line with no cell axis) their hypotenuse."""
+    sp = parse_config(_packed(layout, 0, heading)).species[0]
     cap, need, _ = layout_capacity(sp)
-    assert 300 <= cap < 500, cap
     lmax = sp.length * (1 + sp.length_jitter)
-    assert need == pytest.approx(np.hypot(body_extent(sp) * lmax, abreast_width(sp))) and need > 1.04 * lmax
+    along, across = body_extent(sp) * lmax, abreast_width(sp)
+    assert need == pytest.approx(max(along, across) if heading == AXIS else np.hypot(along, across))
+    assert need > 1.04 * lmax
+    assert 300 <= cap < 600, cap  # over half the cells filled
     for seed in range(6):
-        o = overlap(build(parse_config(_packed(layout, seed))).groups)
-        assert o.count == 0, (layout, seed, o)
+        o = overlap(build(parse_config(_packed(layout, seed, heading))).groups)
+        assert o.count == 0, (layout, heading, seed, o)
 
 
 def test_body_extent_counts_the_rounded_ends():

@@ -82,23 +82,26 @@ def kinematics(n: int) -> Cost:
 
 
 def propulsion(n: int, n_fins: int) -> Cost:
-    """:func:`school.dynamics.advance` (fluid and fin forces, momentum, pose, velocity solve,
-    world outputs), one fish.
+    """:func:`school.dynamics.advance` (:func:`school.dynamics.advance_fish`: fin forces, pose, the
+    one pass over the segments, the 3×3 solve, world outputs), one fish.
 
     Bytes per control point: shape read and overwritten (32), shape_new read
     (16), shape_rate read then overwritten (32), backbone written (24) — 104;
-    per fish: the damping scratch (6 float64) written, momentum (2) and spin
+    per fish: the damping scratch (9 float64) written, momentum (2) and spin
     read and written, q (3) read and written, yaw read and written, pitch and
     length read, position (3) read and written, velocity and heading (3 each)
-    written — 272. Flops: fluid forces 125 per segment (the point's world
-    offset and velocity, tangent and normal, drag, force, moment, masses,
-    damping rates and the six entries of the damping matrix), velocity solve
-    66 per segment and 4 per point (the shape's rate), world backbone 10 per
-    point, each planar fin 97, per fish about 134 (damping rate, impulses,
-    pose, 3×3 Cramer solve, implicit momentum, velocity and heading); libm:
-    the frame's cos and sin of yaw and pitch, twice (8).
+    written — 296. Flops, counted in the one-pass kernel: per control point 20
+    (its velocity at t, its rate and the world backbone at t+dt); per segment
+    127 (the masses 2, drag at t with its damping sums 77, added mass and
+    shape momentum at t+dt 48); each planar fin 89 (its two world points,
+    normal, velocity, force, moment and damping); per fish about 281 (pose,
+    the sums' rotation into the world plane, the guard's rate, the explicit
+    impulses, the 3×3 Cramer solve, the implicit momentum, velocity and
+    heading); libm: the frame's cos and sin of yaw and pitch, twice (8). The
+    default body has no trailing-edge term and a constant friction
+    coefficient (no square root).
     """
-    return Cost(bytes=104 * (n + 1) + 272, flops=191 * n + 14 * (n + 1) + 97 * n_fins + 134, transcendentals=8)
+    return Cost(bytes=104 * (n + 1) + 296, flops=127 * n + 20 * (n + 1) + 89 * n_fins + 281, transcendentals=8)
 
 
 def swimmer_checks(n: int) -> Cost:

@@ -24,7 +24,7 @@ def test_counts_grow_with_segments_and_fins():
         assert fn(30).bytes - b.bytes == pytest.approx(b.bytes - a.bytes)  # linear in n
     p10, p20 = cost.propulsion(10, 3), cost.propulsion(20, 3)
     assert p20.bytes - p10.bytes == 10 * 104  # 104 B per control point
-    assert cost.propulsion(20, 4).flops - p20.flops == 97  # one more planar fin
+    assert cost.propulsion(20, 4).flops - p20.flops == 89  # one more planar fin (dynamics._fin_forces)
     half = cost.recording(21, 0.5)
     assert cost.recording(21, 1.0).bytes == pytest.approx(2 * half.bytes)
     c = cost.Cost(100.0, 10.0, 2.0)

@@ -52,6 +52,15 @@ class NeighbourList:
     k_max: int
 
 
+@njit(cache=True, inline="always")
+def cell_of(x, y, z, lo, cell, dims):
+    """The cell (ix, iy, iz) of :func:`grid` holding the point (x, y, z), clamped to the grid (points
+    outside it fall in its border cells, as :func:`build_cells` sorts them)."""
+    return (min(max(int((x - lo[0]) / cell), 0), dims[0] - 1),
+            min(max(int((y - lo[1]) / cell), 0), dims[1] - 1),
+            min(max(int((z - lo[2]) / cell), 0), dims[2] - 1))
+
+
 @njit(cache=True)
 def build_cells(src, lo, cell, dims):
     """Counting sort of points ``src`` (M, 3) into the cells of :func:`grid`.
@@ -64,9 +73,7 @@ def build_cells(src, lo, cell, dims):
     cid = np.empty(m, np.int64)
     start = np.zeros(ncell + 1, np.int64)
     for j in range(m):
-        cx = min(max(int((src[j, 0] - lo[0]) / cell), 0), dims[0] - 1)
-        cy = min(max(int((src[j, 1] - lo[1]) / cell), 0), dims[1] - 1)
-        cz = min(max(int((src[j, 2] - lo[2]) / cell), 0), dims[2] - 1)
+        cx, cy, cz = cell_of(src[j, 0], src[j, 1], src[j, 2], lo, cell, dims)
         c = (cx * dims[1] + cy) * dims[2] + cz
         cid[j] = c
         start[c + 1] += 1
@@ -422,9 +429,7 @@ def _nearest_other(src, focal, lo, cell, dims, start, order, r2, out):
         qx = src[i, 0]
         qy = src[i, 1]
         qz = src[i, 2]
-        cx = min(max(int((qx - lo[0]) / cell), 0), dims[0] - 1)
-        cy = min(max(int((qy - lo[1]) / cell), 0), dims[1] - 1)
-        cz = min(max(int((qz - lo[2]) / cell), 0), dims[2] - 1)
+        cx, cy, cz = cell_of(qx, qy, qz, lo, cell, dims)
         best = np.inf
         for s in range(smax + 1):
             for ax in range(max(cx - s, 0), min(cx + s + 1, dims[0])):

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from behaviours.neighbours import build_cells, grid  # the behaviour layer's cell list, one implementation
+from behaviours.neighbours import build_cells, cell_of, grid  # the behaviour layer's cell list, one implementation
 
 from . import body as bodymod
 from .group import SWIMMER
@@ -144,9 +144,7 @@ def _scan(p0, p1, mids, rad, fish, active, reach, bound, lo, cell, dims, start, 
         mx = mids[q, 0]
         my = mids[q, 1]
         mz = mids[q, 2]
-        cx = min(max(int((mx - lo[0]) / cell), 0), dims[0] - 1)
-        cy = min(max(int((my - lo[1]) / cell), 0), dims[1] - 1)
-        cz = min(max(int((mz - lo[2]) / cell), 0), dims[2] - 1)
+        cx, cy, cz = cell_of(mx, my, mz, lo, cell, dims)
         k = offs[q] if fill else 0
         for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
             for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
@@ -444,9 +442,7 @@ def _scan_one(i, ball, skin, lo, cell, dims, start, offs, fill, pi, pj, gap):
     by = ball[i, 1]
     bz = ball[i, 2]
     br = ball[i, 3] + skin
-    cx = min(max(int((bx - lo[0]) / cell), 0), dims[0] - 1)
-    cy = min(max(int((by - lo[1]) / cell), 0), dims[1] - 1)
-    cz = min(max(int((bz - lo[2]) / cell), 0), dims[2] - 1)
+    cx, cy, cz = cell_of(bx, by, bz, lo, cell, dims)
     k = offs[i] if fill else 0
     for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
         for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
